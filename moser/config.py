@@ -1,0 +1,339 @@
+"""MOSER's configuration (paper §4, appendix Table 3) as a frozen dataclass with named presets.
+
+`paper` is Table 3 exactly (with the release's defaults where Table 3 is silent), `small` shows
+learning on a 2-core CPU in under an hour, `smoke` runs end to end in under a minute.
+Any field can be overridden with a dotted `key=value` string (`model.deter=128`), and a run
+directory stores the resolved config first, so a resumed run can refuse a changed one.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """View-conditional world model (VWM, §4.1, Eq. 1)."""
+
+    cnn_depth: int = 32
+    """Encoder channels are depth x (1, 2, 4, 8); the decoder mirrors them (release models.py)."""
+    embed: int = 1024
+    """Encoder output size; 1024 is what the 4-conv stack yields at depth 32 on 64x64 input."""
+    deter: int = 200
+    """GRU (deterministic) state size."""
+    hidden: int = 200
+    """Hidden layer size inside the RSSM."""
+    stoch: int = 30
+    """Number of categorical latent variables."""
+    classes: int = 32
+    """Classes per categorical variable."""
+    reward_units: int = 400
+    """Width of the reward head's two hidden layers."""
+    condition: str = "action"
+    """What the image decoder sees besides the latent: 'action' (the sensory action a^s, Eq. 1),
+    'pose' (the normalised camera state c) or 'none' (the 'w/o VWM' ablation)."""
+    kl_balance: float = 0.8
+    """Share of the KL gradient that trains the prior (DreamerV2 KL balancing)."""
+    kl_scale: float = 1.0
+    """beta in Eq. 1."""
+    free_nats: float = 0.0
+    """KL free bits, applied after averaging; 0 as in the release's balanced branch."""
+    lr: float = 6e-4
+    """World-model Adam learning rate (Table 3)."""
+    grad_clip: float = 100.0
+    """Global gradient-norm clip (Table 3)."""
+
+
+@dataclass(frozen=True)
+class IntrinsicConfig:
+    """The sensory policy's intrinsic rewards (§4.2, Eq. 4-6). A weight of 0 removes a term."""
+
+    amim: float = 0.1
+    """alpha_1: weight of AMIM, the active mutual-information reward (Eq. 4)."""
+    nfp: float = 1e-4
+    """alpha_2: weight of NFP, the next-frame log-likelihood under the decoder (Eq. 5)."""
+    frm: float = 1.0
+    """alpha_3: weight of FRM, the reward head's prediction (Eq. 6)."""
+    amim_form: str = "posterior_entropy"
+    """'posterior_entropy': r^a = -H(posterior) (paper Eq. 4); 'info_gain': H(prior) - H(posterior)
+    (the release, MOSER.py)."""
+    source: str = "intrinsic"
+    """'intrinsic' (MOSER) or 'env' (the environment reward: the MB-free baseline)."""
+
+
+@dataclass(frozen=True)
+class SensoryConfig:
+    """The sensory SAC policy on the normalised camera state (§4.2, Algorithm 2)."""
+
+    hidden: int = 256
+    """Width of the two hidden layers of actor and critics."""
+    batch: int = 500
+    """SAC batch size (Table 3)."""
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-4
+    alpha_lr: float = 1e-4
+    init_alpha: float = 0.1
+    """Initial entropy temperature (appendix Fig. 4 starts at 0.1)."""
+    target_entropy: float = -3.0
+    tau: float = 0.005
+    """Polyak rate of the target critics."""
+    gamma: float = 0.99
+    updates_per_block: int = 1
+    """SAC updates after each sensory transition (release `--sensor-policy-update-num 1`)."""
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    """The release uses [-2, 5] (reversed); we keep the usual SAC bounds."""
+
+
+@dataclass(frozen=True)
+class MotorConfig:
+    """Dreamer actor-critic trained in imagination (§4.3)."""
+
+    units: int = 400
+    actor_layers: int = 4
+    critic_layers: int = 3
+    horizon: int = 15
+    gamma: float = 0.99
+    lam: float = 0.95
+    actor_lr: float = 8e-5
+    critic_lr: float = 8e-5
+    grad_clip: float = 100.0
+    explore_noise: float = 0.3
+    """Gaussian noise added to the sampled motor action while collecting (release)."""
+    init_std: float = 5.0
+    min_std: float = 1e-4
+
+
+@dataclass(frozen=True)
+class MoserConfig:
+    """One MOSER run: task, budget, update schedule and all parts."""
+
+    task: str = "walker_walk"
+    """Task registry name (`reproduce list`)."""
+    seed: int = 0
+    total_env_steps: int = 1_000_000
+    """Environment (control) steps; one agent step is action_repeat of them."""
+    seed_env_steps: int = 5000
+    """Uniform-random motor actions with the camera at the start pose before training (release)."""
+    batch: int = 50
+    """World-model and motor batch: sequences per update."""
+    seq_len: int = 50
+    """Sequence length T."""
+    train_every: int = 500
+    """Agent steps between training phases (release: one 1000-env-step episode)."""
+    updates_per_train: int = 100
+    """Gradient updates (world model, actor, critic) per training phase."""
+    eval_every_env_steps: int = 10_000
+    eval_episodes: int = 10
+    replay_capacity: int = 1_000_000
+    """Agent steps kept in the sequence replay (capped at the run's length)."""
+    sensor_every: int | None = None
+    """k: agent steps between sensory actions; None takes the task's registry value."""
+    sensor_scale: float | None = None
+    """Sensory action scale; None takes the task's registry value."""
+    out_of_bounds: str = "reset"
+    """Camera leaving the box: 'reset' (the release: back to the start pose, sensory episode ends)
+    or 'clip'."""
+    render_quality: str = "paper"
+    """'paper' (default scene) or 'fast' (no shadows or reflections)."""
+    checkpoint_every_env_steps: int = 50_000
+    """Checkpoints are also written after every evaluation and at the end."""
+    save_video: bool = False
+    """Write a GIF of the first evaluation episode: the agent's view beside a fixed third-person view."""
+    device: str = "auto"
+    """'auto' (CUDA when available), 'cpu' or 'cuda'."""
+    threads: int = 0
+    """torch CPU threads; 0 leaves torch's default. Batch-1 acting with small nets runs much
+    faster on one thread when the cores are shared (measured: 10x in smoke runs)."""
+    log_every_episodes: int = 1
+    model: ModelConfig = field(default_factory=ModelConfig)
+    intrinsic: IntrinsicConfig = field(default_factory=IntrinsicConfig)
+    sensory: SensoryConfig = field(default_factory=SensoryConfig)
+    motor: MotorConfig = field(default_factory=MotorConfig)
+
+
+# Fields a resumed run may change without being refused: they extend or describe a run but do
+# not change what has been computed so far.
+RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video"})
+
+_SMALL_MODEL = dict(cnn_depth=8, embed=256, deter=128, hidden=128, stoch=16, classes=16, reward_units=128)
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # Appendix Table 3; DMC budget 1M env steps (release README).
+    "paper": {},
+    # Learns on 2 CPU cores in about an hour: decoder depth 8 and 8 x 32 batches keep an
+    # update near 0.3 s (the decoder's transposed convolutions dominate the cost).
+    "small": {
+        "total_env_steps": 100_000,
+        "seed_env_steps": 5000,
+        "batch": 8,
+        "seq_len": 32,
+        "train_every": 100,
+        "updates_per_train": 20,
+        "eval_every_env_steps": 10_000,
+        "eval_episodes": 5,
+        "render_quality": "fast",
+        "checkpoint_every_env_steps": 10_000,
+        "threads": 1,
+        "model": _SMALL_MODEL,
+        "motor": dict(units=128, actor_layers=3, critic_layers=3),
+        "sensory": dict(batch=64, hidden=128),
+    },
+    # End to end in under a minute: every part runs, nothing is expected to learn.
+    "smoke": {
+        "total_env_steps": 1200,
+        "seed_env_steps": 400,
+        "batch": 4,
+        "seq_len": 8,
+        "train_every": 50,
+        "updates_per_train": 2,
+        "eval_every_env_steps": 600,
+        "eval_episodes": 1,
+        "render_quality": "fast",
+        "checkpoint_every_env_steps": 400,
+        "threads": 1,
+        "model": dict(cnn_depth=8, embed=128, deter=32, hidden=32, stoch=4, classes=4, reward_units=32),
+        "motor": dict(units=32, actor_layers=2, critic_layers=2, horizon=5),
+        "sensory": dict(batch=8, hidden=32),
+    },
+}
+
+
+class ConfigError(ValueError):
+    """A malformed preset name, override or config value."""
+
+
+def _merge(cfg: Any, updates: dict[str, Any], where: str = "") -> Any:
+    """Return a copy of dataclass `cfg` with nested `updates` applied, refusing unknown keys."""
+    known = {f.name: f for f in fields(cfg)}
+    changes = {}
+    for key, value in updates.items():
+        if key not in known:
+            raise ConfigError(f"unknown option {where + key!r}; valid: {', '.join(where + k for k in known)}")
+        current = getattr(cfg, key)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"option {where + key!r} is a group; set its fields, e.g. {where + key}.<field>=...")
+            changes[key] = _merge(current, value, where + key + ".")
+        else:
+            changes[key] = _coerce(value, current, where + key)
+    return replace(cfg, **changes)
+
+
+def _coerce(value: Any, current: Any, name: str) -> Any:
+    """Parse a CLI string into the type of the field's current value."""
+    if not isinstance(value, str) or isinstance(current, str):
+        return value
+    text = value.strip()
+    if text.lower() in ("none", "null"):
+        return None
+    if isinstance(current, bool):
+        if text.lower() in ("1", "true", "yes", "on"):
+            return True
+        if text.lower() in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"option {name!r} takes true/false, got {value!r}")
+    try:
+        number = float(text)
+    except ValueError:
+        if current is None:
+            return text
+        raise ConfigError(f"option {name!r} takes a number, got {value!r}") from None
+    if isinstance(current, int) or (current is None and number.is_integer() and "." not in text and "e" not in text):
+        if not number.is_integer():
+            raise ConfigError(f"option {name!r} takes an integer, got {value!r}")
+        return int(number)
+    return number
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """Turn ['model.deter=128', 'seed=3'] into a nested dict."""
+    nested: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} must look like key=value (e.g. model.deter=128)")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        node = nested
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {item!r} conflicts with an earlier one")
+        node[parts[-1]] = value
+    return nested
+
+
+def make_config(preset: str = "paper", overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> MoserConfig:
+    """Build a validated config from a preset name, dotted overrides and keyword fields."""
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(PRESETS)}")
+    cfg = _merge(MoserConfig(), PRESETS[preset])
+    if overrides:
+        cfg = _merge(cfg, parse_overrides(overrides) if isinstance(overrides, list) else overrides)
+    if top:
+        cfg = _merge(cfg, top)
+    validate(cfg)
+    return cfg
+
+
+def validate(cfg: MoserConfig) -> None:
+    """Raise ConfigError for values that cannot work."""
+    choices = {
+        ("model", "condition"): ("action", "pose", "none"),
+        ("intrinsic", "amim_form"): ("posterior_entropy", "info_gain"),
+        ("intrinsic", "source"): ("intrinsic", "env"),
+        ("", "out_of_bounds"): ("reset", "clip"),
+        ("", "render_quality"): ("paper", "fast"),
+        ("", "device"): ("auto", "cpu", "cuda"),
+    }
+    for (group, name), valid in choices.items():
+        value = getattr(getattr(cfg, group) if group else cfg, name)
+        if value not in valid:
+            key = f"{group}.{name}" if group else name
+            raise ConfigError(f"{key}={value!r} is not one of {', '.join(valid)}")
+    positive = {
+        "total_env_steps": cfg.total_env_steps, "batch": cfg.batch, "train_every": cfg.train_every,
+        "eval_every_env_steps": cfg.eval_every_env_steps, "eval_episodes": cfg.eval_episodes,
+        "replay_capacity": cfg.replay_capacity, "sensory.batch": cfg.sensory.batch,
+        "motor.horizon": cfg.motor.horizon, "model.deter": cfg.model.deter, "model.stoch": cfg.model.stoch,
+        "model.classes": cfg.model.classes, "checkpoint_every_env_steps": cfg.checkpoint_every_env_steps,
+    }
+    for key, value in positive.items():
+        if value < 1:
+            raise ConfigError(f"{key} must be >= 1, got {value}")
+    if cfg.seq_len < 2:
+        raise ConfigError(f"seq_len must be >= 2, got {cfg.seq_len}")
+    if cfg.sensor_every is not None and cfg.sensor_every < 1:
+        raise ConfigError(f"sensor_every (k) must be >= 1, got {cfg.sensor_every}")
+    if cfg.seed_env_steps < 0 or cfg.updates_per_train < 0:
+        raise ConfigError("seed_env_steps and updates_per_train must be >= 0")
+    for name in ("amim", "nfp", "frm"):
+        if getattr(cfg.intrinsic, name) < 0:
+            raise ConfigError(f"intrinsic.{name} must be >= 0 (0 removes the term)")
+
+
+def to_dict(cfg: MoserConfig) -> dict[str, Any]:
+    """Plain nested dict of a config (JSON-ready)."""
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(data: dict[str, Any]) -> MoserConfig:
+    """Inverse of to_dict; refuses unknown keys."""
+    cfg = _merge(MoserConfig(), data)
+    validate(cfg)
+    return cfg
+
+
+def config_diff(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two nested config dicts."""
+    keys = sorted(set(old) | set(new))
+    diffs = []
+    for key in keys:
+        a, b = old.get(key, "<missing>"), new.get(key, "<missing>")
+        if isinstance(a, dict) and isinstance(b, dict):
+            diffs += config_diff(a, b, prefix + key + ".")
+        elif json.dumps(a) != json.dumps(b):
+            diffs.append(prefix + key)
+    return diffs

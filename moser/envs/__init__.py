@@ -1,0 +1,61 @@
+"""Camera-controllable environments (gymnasium API) for MOSER and its baselines.
+
+    from moser.envs import make_env, TASKS, get_task
+    env = make_env("walker_walk", "active", seed=0)
+    obs, info = env.reset()
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+Importing this package imports neither dm_control nor mujoco (make_env does), and sets
+MUJOCO_GL=egl unless the user already chose a backend. Conventions: docs/envs.md.
+"""
+from __future__ import annotations
+
+import os
+
+# Must happen before anything imports mujoco; a value the user set wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from moser.envs.tasks import TASKS, TaskSpec, UnknownTaskError, format_task_table, get_task  # noqa: E402
+
+__all__ = ["make_env", "TASKS", "TaskSpec", "UnknownTaskError", "get_task", "format_task_table"]
+
+
+def make_env(task: str, variant: str = "active", seed: int = 0, *,
+             render_quality: str = "paper",
+             image_size: int = 64,
+             sensor_every: int | None = None,
+             sensor_scale: float | None = None,
+             out_of_bounds: str = "reset",
+             camera: int | str | None = None,
+             camera_pose: tuple[float, float, float] | None = None,
+             bounds=None):
+    """Build a camera env.
+
+    task: a registry name (see TASKS / `reproduce list`) or a TaskSpec.
+    variant: "active" (motor + 3-d sensory action), "fixed" (one view: camera_pose=(d, az, el),
+        camera=MJCF id/name, or the task's fixed_camera), "multiview" (the task's two views
+        stacked on the channel axis: pixels (6, H, W)).
+    render_quality: "paper" (default scene) or "fast" (shadows and reflections off).
+    sensor_every, sensor_scale, bounds: override the registry's k, scale and camera bounds.
+    out_of_bounds: "reset" (release behaviour: back to the start pose, and
+        info["sensor_terminal"]) or "clip".
+    camera_pose: for "active", overrides the start pose; for "fixed", the view's pose.
+    Raises ValueError (UnknownTaskError for an unknown task) on bad arguments.
+    """
+    from moser.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
+
+    spec = get_task(task)
+    # Cheap checks first, so a typo fails before dm_control loads.
+    if render_quality not in RENDER_QUALITIES:
+        raise ValueError(f"render_quality must be one of {RENDER_QUALITIES}; got {render_quality!r}")
+    if out_of_bounds not in OUT_OF_BOUNDS_MODES:
+        raise ValueError(f"out_of_bounds must be one of {OUT_OF_BOUNDS_MODES}; got {out_of_bounds!r}")
+    if sensor_every is not None and (not isinstance(sensor_every, int) or isinstance(sensor_every, bool)
+                                     or sensor_every < 1):
+        raise ValueError(f"sensor_every (k) must be an int >= 1; got {sensor_every!r}")
+    from moser.envs.camera_env import CameraEnv
+
+    return CameraEnv(spec, variant, seed, render_quality=render_quality, image_size=image_size,
+                     sensor_every=sensor_every, sensor_scale=sensor_scale,
+                     out_of_bounds=out_of_bounds, camera=camera, camera_pose=camera_pose,
+                     bounds=bounds)

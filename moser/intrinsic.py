@@ -1,0 +1,91 @@
+"""The three intrinsic rewards of the sensory policy (§4.2, Eq. 4-6).
+
+They are computed once per sensory block: the k frames rendered under one sensory action a^s
+(the frames returned by the step that applied a^s and the k-1 steps after it), so every frame
+is paired with the view that produced it. The release pairs the block's first frame with the
+previous view (moser-release-facts §4); we do not.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+
+from moser.config import IntrinsicConfig
+from moser.rssm import categorical_entropy
+
+
+def amim_reward(post_logits: torch.Tensor, prior_logits: torch.Tensor, form: str = "posterior_entropy") -> torch.Tensor:
+    """AMIM (Eq. 4): -H(s_{t+1} | s_t, a_t, o_{t+1}) averaged over the block's frames.
+
+    form='info_gain' gives the release's H(prior) - H(posterior) instead (Eq. 3 without dropping
+    the first term). Inputs are (k, S, K) logits; the result is a scalar in nats.
+    """
+    post_h = categorical_entropy(post_logits).mean()
+    if form == "posterior_entropy":
+        return -post_h
+    if form == "info_gain":
+        return categorical_entropy(prior_logits).mean() - post_h
+    raise ValueError(f"unknown AMIM form {form!r}; valid: posterior_entropy, info_gain")
+
+
+def nfp_reward(world_model, feat: torch.Tensor, condition: torch.Tensor | None, pixels: torch.Tensor) -> torch.Tensor:
+    """NFP (Eq. 5): log p(o_{t+1} | s_{t+1}, a^s_t) under the decoder, averaged over the block (nats)."""
+    return world_model.image_log_prob(feat, condition, pixels).mean()
+
+
+def frm_reward(world_model, feat: torch.Tensor) -> torch.Tensor:
+    """FRM (Eq. 6): the reward head's prediction for the block's latent states, averaged."""
+    return world_model.predict_reward(feat).mean()
+
+
+@dataclass
+class SensoryBlock:
+    """Everything one sensory block collects while its k frames arrive."""
+
+    camera_before: list[float]
+    """Normalised camera state c_t the sensory action was chosen from."""
+    sensor_action: list[float]
+    out_of_bounds: bool = False
+    post_logits: list[torch.Tensor] = field(default_factory=list)
+    prior_logits: list[torch.Tensor] = field(default_factory=list)
+    feats: list[torch.Tensor] = field(default_factory=list)
+    conditions: list[torch.Tensor] = field(default_factory=list)
+    pixels: list[torch.Tensor] = field(default_factory=list)
+    env_reward: float = 0.0
+
+    def add_frame(self, post_logits, prior_logits, feat, condition, pixels, reward: float) -> None:
+        """Record one frame rendered under this block's view."""
+        self.post_logits.append(post_logits)
+        self.prior_logits.append(prior_logits)
+        self.feats.append(feat)
+        self.conditions.append(condition)
+        self.pixels.append(pixels)
+        self.env_reward += reward
+
+    def __len__(self) -> int:
+        return len(self.feats)
+
+
+@torch.no_grad()
+def block_reward(world_model, block: SensoryBlock, cfg: IntrinsicConfig) -> tuple[float, dict[str, float]]:
+    """r^s = a1*AMIM + a2*NFP + a3*FRM for a finished block (or the env reward, for MB-free).
+
+    A term whose weight is 0 is not computed (the ablations). Returns (r^s, the raw terms).
+    """
+    terms: dict[str, float] = {}
+    if len(block) == 0:
+        return 0.0, terms
+    feat = torch.cat(block.feats)
+    if cfg.source == "env":
+        terms["env"] = block.env_reward / len(block)
+        return terms["env"], terms
+    if cfg.amim:
+        terms["amim"] = amim_reward(torch.cat(block.post_logits), torch.cat(block.prior_logits), cfg.amim_form).item()
+    if cfg.nfp:
+        cond = torch.cat(block.conditions) if block.conditions[0] is not None else None
+        terms["nfp"] = nfp_reward(world_model, feat, cond, torch.cat(block.pixels)).item()
+    if cfg.frm:
+        terms["frm"] = frm_reward(world_model, feat).item()
+    reward = cfg.amim * terms.get("amim", 0.0) + cfg.nfp * terms.get("nfp", 0.0) + cfg.frm * terms.get("frm", 0.0)
+    return reward, terms

@@ -1,0 +1,150 @@
+"""Sequence replay of uint8 frames for world-model training (shared by every model-based method).
+
+Rows are stored in arrival order: row t holds o_t, the motor action a_{t-1} and reward r_{t-1}
+that led to it, is_first, the sensory action in effect when o_t was rendered and the camera
+state. Sequences are sampled uniformly and may cross episode starts (the RSSM resets there).
+Frames stay uint8 until a batch is moved to the model's device.
+
+Persistence: `flush(dir)` appends the rows added since the last flush as one atomic .npz chunk,
+so a checkpoint only writes what is new; `load(dir, rows)` rebuilds the replay up to a
+checkpoint's row count and deletes chunks written after it (a run killed between a flush and
+its checkpoint).
+"""
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import psutil
+import torch
+
+from moser.world_model import Batch
+
+_CHUNK = re.compile(r"chunk_(\d{10})_(\d{10})\.npz$")
+
+
+class ReplayMemoryError(MemoryError):
+    """The replay will not fit in this machine's available memory."""
+
+
+def _format_gib(n: float) -> str:
+    return f"{n / 2**30:.2f} GiB"
+
+
+class SequenceReplay:
+    """A ring buffer of agent steps with uniform sequence sampling."""
+
+    def __init__(self, capacity: int, pixel_shape: tuple[int, ...], action_dim: int, *, verbose: bool = True,
+                 memory_fraction: float = 0.8):
+        need = capacity * self.bytes_per_row(pixel_shape, action_dim)
+        available = psutil.virtual_memory().available
+        if verbose:
+            print(f"[replay] {capacity:,} steps x {pixel_shape} uint8: projected {_format_gib(need)} "
+                  f"(available {_format_gib(available)})", flush=True)
+        if need > memory_fraction * available:
+            raise ReplayMemoryError(
+                f"replay of {capacity:,} steps needs {_format_gib(need)} but only {_format_gib(available)} is available; "
+                f"lower replay_capacity (e.g. replay_capacity={int(memory_fraction * available // (need / capacity)):,})")
+        self.capacity = capacity
+        self.pixels = np.zeros((capacity, *pixel_shape), np.uint8)
+        self.action = np.zeros((capacity, action_dim), np.float32)
+        self.reward = np.zeros((capacity,), np.float32)
+        self.is_first = np.zeros((capacity,), np.float32)
+        self.condition = np.zeros((capacity, 3), np.float32)
+        self.camera = np.zeros((capacity, 3), np.float32)
+        self.total = 0  # rows ever added
+        self.flushed = 0  # rows already written to disk
+
+    @staticmethod
+    def bytes_per_row(pixel_shape: tuple[int, ...], action_dim: int) -> int:
+        """Memory one stored agent step takes."""
+        return int(np.prod(pixel_shape)) + 4 * (action_dim + 2 + 3 + 3)
+
+    @property
+    def size(self) -> int:
+        return min(self.total, self.capacity)
+
+    def add(self, pixels: np.ndarray, action: np.ndarray, reward: float, is_first: bool, condition: np.ndarray,
+            camera: np.ndarray) -> None:
+        """Append one agent step (see the module docstring for what each field holds)."""
+        i = self.total % self.capacity
+        self.pixels[i] = pixels
+        self.action[i] = action
+        self.reward[i] = reward
+        self.is_first[i] = float(is_first)
+        self.condition[i] = condition
+        self.camera[i] = camera
+        self.total += 1
+
+    def sample(self, batch: int, length: int, rng: np.random.Generator, device: torch.device | str = "cpu") -> Batch:
+        """`batch` sequences of `length` consecutive rows, time-major, as tensors on `device`."""
+        if self.size < length:
+            raise ValueError(f"replay holds {self.size} steps, fewer than the sequence length {length}")
+        # Valid starts are those whose window does not run over the write position.
+        oldest = self.total - self.size
+        starts = oldest + rng.integers(0, self.size - length + 1, size=batch)
+        idx = (starts[None, :] + np.arange(length)[:, None]) % self.capacity  # (T, B)
+        first = self.is_first[idx].copy()
+        first[0] = 1.0  # every sequence starts from a fresh state
+        return Batch(
+            pixels=torch.as_tensor(self.pixels[idx]).to(device),
+            action=torch.as_tensor(self.action[idx]).to(device),
+            reward=torch.as_tensor(self.reward[idx]).to(device),
+            is_first=torch.as_tensor(first).to(device),
+            condition=torch.as_tensor(self.condition[idx]).to(device),
+        )
+
+    def last(self, n: int) -> dict[str, np.ndarray]:
+        """The newest n rows in order (for diagnostics and tests)."""
+        idx = np.arange(self.total - n, self.total) % self.capacity
+        return {k: getattr(self, k)[idx].copy() for k in ("pixels", "action", "reward", "is_first", "condition", "camera")}
+
+    def flush(self, directory: str | Path) -> None:
+        """Write rows added since the last flush as one chunk file (atomically)."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        start = max(self.flushed, self.total - self.capacity)
+        if start >= self.total:
+            return
+        rows = self.last(self.total - start)
+        path = directory / f"chunk_{start:010d}_{self.total:010d}.npz"
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **rows)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        self.flushed = self.total
+
+    def load(self, directory: str | Path, rows: int) -> None:
+        """Rebuild the replay from chunks up to `rows` added rows; delete later chunks."""
+        directory = Path(directory)
+        chunks = []
+        for path in sorted(directory.glob("chunk_*.npz")):
+            m = _CHUNK.search(path.name)
+            start, end = int(m.group(1)), int(m.group(2))
+            if end > rows:
+                path.unlink()  # written after the checkpoint we resume from
+            else:
+                chunks.append((start, end, path))
+        for path in directory.glob("*.tmp"):
+            path.unlink()
+        covered = 0
+        for start, end, path in chunks:
+            if end <= rows - self.capacity:
+                covered = end
+                continue  # entirely overwritten by newer rows
+            with np.load(path) as data:
+                block = {k: data[k] for k in data.files}
+            skip = max(0, rows - self.capacity - start)
+            for j in range(skip, end - start):
+                t = start + j
+                i = t % self.capacity
+                for key, arr in block.items():
+                    getattr(self, key)[i] = arr[j]
+            covered = end
+        if covered != rows:
+            raise RuntimeError(f"replay chunks in {directory} cover {covered} rows, the checkpoint expects {rows}")
+        self.total = self.flushed = rows

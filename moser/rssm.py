@@ -1,0 +1,131 @@
+"""Recurrent state-space model with categorical latents (DreamerV2; the VWM's dynamics, §4.1).
+
+A state is a dict of tensors: `deter` (B, D), `logits` and `stoch` (B, S, K), the latter a
+straight-through one-hot sample. Tensors over time are time-major: (T, B, ...).
+MOSER and the model-based baselines (MB-free, MB-multiview) share this module.
+"""
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+State = dict[str, torch.Tensor]
+
+
+def sample_onehot(logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Straight-through one-hot sample of independent categoricals over the last axis."""
+    probs = logits.softmax(-1)
+    flat = probs.reshape(-1, probs.shape[-1])
+    idx = torch.multinomial(flat, 1, generator=generator).squeeze(-1)
+    onehot = F.one_hot(idx, probs.shape[-1]).to(probs.dtype).reshape(probs.shape)
+    return onehot + probs - probs.detach()
+
+
+def categorical_entropy(logits: torch.Tensor) -> torch.Tensor:
+    """Exact entropy (nats) of independent categoricals (..., S, K), summed over the S variables."""
+    logp = logits.log_softmax(-1)
+    return -(logp.exp() * logp).sum(-1).sum(-1)
+
+
+def categorical_kl(lhs_logits: torch.Tensor, rhs_logits: torch.Tensor) -> torch.Tensor:
+    """KL(lhs || rhs) of independent categoricals (..., S, K), summed over the S variables."""
+    lp, rp = lhs_logits.log_softmax(-1), rhs_logits.log_softmax(-1)
+    return (lp.exp() * (lp - rp)).sum(-1).sum(-1)
+
+
+def balanced_kl(post_logits: torch.Tensor, prior_logits: torch.Tensor, balance: float, free: float) -> torch.Tensor:
+    """DreamerV2 KL balancing: `balance` of the gradient trains the prior, the rest the posterior.
+
+    Free nats are applied after averaging over batch and time, as in DreamerV2's free_avg.
+    """
+    to_prior = categorical_kl(post_logits.detach(), prior_logits).mean()
+    to_post = categorical_kl(post_logits, prior_logits.detach()).mean()
+    if free > 0:
+        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)
+    return balance * to_prior + (1 - balance) * to_post
+
+
+class RSSM(nn.Module):
+    """GRU dynamics with a categorical prior and posterior (release models.py sizes)."""
+
+    def __init__(self, action_dim: int, embed: int, deter: int = 200, hidden: int = 200, stoch: int = 30, classes: int = 32):
+        super().__init__()
+        self.action_dim, self.deter, self.stoch, self.classes = action_dim, deter, stoch, classes
+        self.img_in = nn.Sequential(nn.Linear(stoch * classes + action_dim, hidden), nn.ELU())
+        self.cell = nn.GRUCell(hidden, deter)
+        self.prior_net = nn.Sequential(nn.Linear(deter, hidden), nn.ELU(), nn.Linear(hidden, stoch * classes))
+        self.post_net = nn.Sequential(nn.Linear(deter + embed, hidden), nn.ELU(), nn.Linear(hidden, stoch * classes))
+
+    @property
+    def feat_size(self) -> int:
+        """Size of feat(state) = [flattened stoch, deter]."""
+        return self.stoch * self.classes + self.deter
+
+    def initial(self, batch: int, device: torch.device | str = "cpu") -> State:
+        """All-zero state, as at the start of every episode."""
+        return {
+            "deter": torch.zeros(batch, self.deter, device=device),
+            "logits": torch.zeros(batch, self.stoch, self.classes, device=device),
+            "stoch": torch.zeros(batch, self.stoch, self.classes, device=device),
+        }
+
+    @staticmethod
+    def feat(state: State) -> torch.Tensor:
+        """Model features (..., S*K + D) used by every head and policy."""
+        stoch = state["stoch"]
+        return torch.cat([stoch.reshape(*stoch.shape[:-2], -1), state["deter"]], -1)
+
+    def img_step(self, state: State, action: torch.Tensor, generator: torch.Generator | None = None) -> State:
+        """Prior transition p(s_t | s_{t-1}, a_{t-1})."""
+        x = self.img_in(torch.cat([state["stoch"].flatten(1), action], -1))
+        deter = self.cell(x, state["deter"])
+        logits = self.prior_net(deter).reshape(-1, self.stoch, self.classes)
+        return {"deter": deter, "logits": logits, "stoch": sample_onehot(logits, generator)}
+
+    def obs_step(self, state: State, action: torch.Tensor, embed: torch.Tensor, is_first: torch.Tensor | None = None,
+                 generator: torch.Generator | None = None) -> tuple[State, State]:
+        """Posterior q(s_t | s_{t-1}, a_{t-1}, o_t) and the prior it corrects; resets where is_first."""
+        if is_first is not None:
+            keep = (1.0 - is_first.float()).unsqueeze(-1)
+            state = {"deter": state["deter"] * keep, "logits": state["logits"] * keep.unsqueeze(-1),
+                     "stoch": state["stoch"] * keep.unsqueeze(-1)}
+            action = action * keep
+        prior = self.img_step(state, action, generator)
+        logits = self.post_net(torch.cat([prior["deter"], embed], -1)).reshape(-1, self.stoch, self.classes)
+        post = {"deter": prior["deter"], "logits": logits, "stoch": sample_onehot(logits, generator)}
+        return post, prior
+
+    def observe(self, embed: torch.Tensor, actions: torch.Tensor, is_first: torch.Tensor, state: State | None = None,
+                generator: torch.Generator | None = None) -> tuple[State, State]:
+        """Filter a sequence: embed (T,B,E), actions (T,B,A) arriving with each obs, is_first (T,B)."""
+        if state is None:
+            state = self.initial(embed.shape[1], embed.device)
+        posts, priors = [], []
+        for t in range(embed.shape[0]):
+            state, prior = self.obs_step(state, actions[t], embed[t], is_first[t], generator)
+            posts.append(state)
+            priors.append(prior)
+        return _stack(posts), _stack(priors)
+
+    def imagine(self, policy, start: State, horizon: int, generator: torch.Generator | None = None) -> tuple[State, torch.Tensor]:
+        """Roll the prior forward `horizon` steps with actions from policy(feat).
+
+        Returns the states s_0..s_H stacked (H+1, N, ...) and the actions a_0..a_{H-1}.
+        """
+        state, states, actions = start, [start], []
+        for _ in range(horizon):
+            action = policy(self.feat(state).detach())
+            state = self.img_step(state, action, generator)
+            states.append(state)
+            actions.append(action)
+        return _stack(states), torch.stack(actions)
+
+
+def _stack(states: list[State]) -> State:
+    return {k: torch.stack([s[k] for s in states]) for k in states[0]}
+
+
+def flatten_time(state: State) -> State:
+    """(T, B, ...) -> (T*B, ...) for every tensor of a state."""
+    return {k: v.reshape(-1, *v.shape[2:]) for k, v in state.items()}

@@ -1,0 +1,287 @@
+"""The one training loop (design decision 9): seed steps, the update schedule, evaluation with
+the sensory policy acting, CSV logs, checkpoints and resume.
+
+A method is an agent with begin_episode / act / observe / end_episode / train / checkpoint /
+restore; baselines add agents, not loops. Checkpoints are taken at episode boundaries and every
+episode's env seed is derived from (run seed, episode index), so a resumed run continues
+exactly as an uninterrupted one would (on CPU).
+"""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from moser.config import RESUMABLE_CHANGES, MoserConfig, config_diff, to_dict
+from moser.rundir import CsvLog, atomic_torch_save, atomic_write_json, environment_info, trim_csv
+
+TRAIN_COLUMNS = [
+    "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
+    "sensor_reward", "r_amim", "r_nfp", "r_frm", "r_env", "sensor_out_of_bounds", "sensor_alpha",
+    "sensor_critic_loss", "sensor_actor_loss", "sensor_entropy",
+    "model_loss", "kl", "obs_loss", "reward_loss", "prior_entropy", "post_entropy", "model_grad_norm",
+    "actor_loss", "critic_loss", "imag_return", "updates", "steps_per_s", "wall_s",
+]
+EVAL_COLUMNS = [
+    "step", "return", "return_std", "return_min", "return_max", "episodes",
+    "camera_d", "camera_az", "camera_el", "final_camera_d", "final_camera_az", "final_camera_el", "wall_s",
+]
+
+
+class ConfigMismatchError(RuntimeError):
+    """The run directory holds a run with a different config."""
+
+
+class RunFailedError(RuntimeError):
+    """Training hit a non-finite loss; the last good checkpoint is kept."""
+
+
+def resolve_device(name: str) -> torch.device:
+    """'auto' -> CUDA when available, else CPU."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError("device=cuda was asked for but CUDA is not available; use device=auto or cpu")
+    return torch.device(name)
+
+
+@dataclass
+class Counters:
+    env_steps: int = 0
+    agent_steps: int = 0
+    episodes: int = 0
+    next_eval: int = 0
+    next_checkpoint: int = 0
+    evals: int = 0
+    wall_s: float = 0.0
+
+
+def _episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
+    # Disjoint streams for training and evaluation episodes.
+    return (seed * 1_000_003 + index * 2 + int(evaluation)) % (2**31 - 1)
+
+
+class Trainer:
+    """Runs one (method, task, seed) in `run_dir`, resuming from its checkpoint when present."""
+
+    def __init__(self, cfg: MoserConfig, run_dir: str | Path, make_agent, env_variant: str = "active", quiet: bool = False):
+        from moser.envs import make_env  # dm_control is imported only when training
+
+        self.cfg, self.run_dir, self.quiet = cfg, Path(run_dir), quiet
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        self._check_config()
+        if cfg.threads:
+            torch.set_num_threads(cfg.threads)
+        self.device = resolve_device(cfg.device)
+        env_kwargs: dict[str, Any] = dict(render_quality=cfg.render_quality)
+        if env_variant == "active":
+            env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds)
+        self.env = make_env(cfg.task, env_variant, seed=cfg.seed, **env_kwargs)
+        self.eval_env = make_env(cfg.task, env_variant, seed=cfg.seed + 10_000, **env_kwargs)
+        self.action_repeat = self.env.task.action_repeat
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        pixel_shape = tuple(self.env.observation_space["pixels"].shape)
+        capacity = min(cfg.replay_capacity, cfg.total_env_steps // self.action_repeat + self.env.task.episode_steps * 2 + 2)
+        self.agent = make_agent(cfg, self.env.motor_dim, pixel_shape, capacity, self.device, self.rng)
+        self.counters = Counters()
+        self._resume()
+        self.train_log = CsvLog(self.run_dir / "train.csv", TRAIN_COLUMNS)
+        self.eval_log = CsvLog(self.run_dir / "eval.csv", EVAL_COLUMNS)
+
+    # ----- run directory ----------------------------------------------------------------------
+    def _check_config(self) -> None:
+        path = self.run_dir / "config.json"
+        new = to_dict(self.cfg)
+        if path.exists():
+            try:
+                old = json.loads(path.read_text())
+            except json.JSONDecodeError as err:
+                raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
+            diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES]
+            if diffs:
+                detail = ", ".join(f"{k}: {_get(old, k)!r} -> {_get(new, k)!r}" for k in diffs[:8])
+                raise ConfigMismatchError(
+                    f"{self.run_dir} holds a run with a different config ({detail}). Use a new run directory, "
+                    f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
+        atomic_write_json(path, new)
+        atomic_write_json(self.run_dir / "env.json", environment_info(resolve_device(self.cfg.device)))
+
+    def _resume(self) -> None:
+        ckpt_path = self.run_dir / "checkpoint.pt"
+        if not ckpt_path.exists():
+            # Nothing to resume from: logs and replay chunks of a run killed before its first
+            # checkpoint are stale.
+            for name in ("train.csv", "eval.csv"):
+                (self.run_dir / name).unlink(missing_ok=True)
+            self.agent.replay.load(self.run_dir / "replay", 0)
+            return
+        state = torch.load(ckpt_path, map_location=self.device, weights_only=False)
+        self.agent.restore(state["agent"])
+        self.agent.replay.load(self.run_dir / "replay", state["agent"]["replay_rows"])
+        self.counters = Counters(**state["counters"])
+        self.rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        if torch.cuda.is_available() and state.get("cuda_rng") is not None:
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
+        for name in ("train.csv", "eval.csv"):
+            trim_csv(self.run_dir / name, self.counters.env_steps)
+        self._log(f"[resume] {self.run_dir} from env step {self.counters.env_steps:,} "
+                  f"({self.counters.episodes} episodes, {self.agent.updates} updates)")
+
+    def _checkpoint(self) -> None:
+        self.agent.replay.flush(self.run_dir / "replay")
+        state = {
+            "agent": self.agent.checkpoint(), "counters": vars(self.counters).copy(),
+            "numpy_rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
+        }
+        atomic_torch_save(self.run_dir / "checkpoint.pt", state)
+
+    def _log(self, text: str) -> None:
+        if not self.quiet:
+            print(text, flush=True)
+
+    # ----- loop -------------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        """Train to total_env_steps; returns the last evaluation row."""
+        cfg, c = self.cfg, self.counters
+        if (self.run_dir / "DONE").exists() and c.env_steps >= cfg.total_env_steps:
+            self._log(f"[done] {self.run_dir} already finished at env step {c.env_steps:,}")
+            return self.last_eval()
+        start_wall, start_steps = time.time() - c.wall_s, c.env_steps
+        try:
+            if c.evals == 0:
+                self._evaluate(start_wall)  # the untrained agent, at step 0
+                self._checkpoint()
+            while c.env_steps < cfg.total_env_steps:
+                self._train_episode(start_wall, start_steps)
+                # Evaluation and checkpoint happen at the same episode boundary, so a resumed run
+                # never repeats or skips an evaluation.
+                evaluated = c.env_steps >= c.next_eval or c.env_steps >= cfg.total_env_steps
+                if evaluated:
+                    self._evaluate(start_wall)
+                if evaluated or c.env_steps >= c.next_checkpoint:
+                    c.next_checkpoint = c.env_steps + cfg.checkpoint_every_env_steps
+                    c.wall_s = time.time() - start_wall
+                    self._checkpoint()
+        except FloatingPointError as err:
+            (self.run_dir / "FAILED").write_text(f"non-finite loss at env step {c.env_steps}: {err}\n")
+            raise RunFailedError(f"{err} at env step {c.env_steps:,}; the run stopped and its last good checkpoint "
+                                 f"in {self.run_dir} is kept") from None
+        finally:
+            self.close()
+        (self.run_dir / "DONE").write_text(f"{c.env_steps}\n")
+        return self.last_eval()
+
+    def _train_episode(self, start_wall: float, start_steps: int) -> None:
+        cfg, c, env, agent = self.cfg, self.counters, self.env, self.agent
+        obs, info = env.reset(seed=_episode_seed(cfg.seed, c.episodes))
+        agent.begin_episode(obs, training=True)
+        ep_return, length, poses, train_stats, n_train = 0.0, 0, [info["camera_pose"]], {}, 0
+        t0 = time.time()
+        while True:
+            mode = "seed" if c.env_steps < cfg.seed_env_steps else "train"
+            action = agent.act(obs, env.sensor_due, mode)
+            obs, reward, terminated, truncated, info = env.step(action)
+            agent.observe(obs, action, reward, info, training=True)
+            ep_return, length = ep_return + reward, length + 1
+            poses.append(info["camera_pose"])
+            c.agent_steps += 1
+            c.env_steps += self.action_repeat
+            if c.env_steps >= cfg.seed_env_steps and c.agent_steps % cfg.train_every == 0 and cfg.updates_per_train:
+                scalars = agent.train(cfg.updates_per_train)
+                for k, v in scalars.items():
+                    train_stats[k] = train_stats.get(k, 0.0) + v
+                n_train += 1
+            if terminated or truncated:
+                break
+        sensory_stats = agent.end_episode(obs, training=True)
+        c.episodes += 1
+        c.wall_s = time.time() - start_wall
+        pose = np.mean(poses, axis=0)
+        row = {"step": c.env_steps, "episode": c.episodes, "return": ep_return, "length": length,
+               "camera_d": pose[0], "camera_az": pose[1], "camera_el": pose[2], "updates": agent.updates,
+               "steps_per_s": length * self.action_repeat / max(1e-9, time.time() - t0), "wall_s": c.wall_s}
+        row.update({k: v / n_train for k, v in train_stats.items() if k in TRAIN_COLUMNS})
+        row.update({k: v for k, v in sensory_stats.items() if k in TRAIN_COLUMNS})
+        self.train_log.write(row)
+        if c.episodes % cfg.log_every_episodes == 0:
+            eta = (cfg.total_env_steps - c.env_steps) / max(1e-9, row["steps_per_s"])
+            self._log(f"| train | step {c.env_steps:>8,} | ep {c.episodes:>4} | R {ep_return:8.1f} | "
+                      f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f}) | upd {agent.updates:>6} | "
+                      f"{row['steps_per_s']:6.1f} env steps/s | ETA {eta / 60:6.1f} min")
+
+    def _evaluate(self, start_wall: float) -> None:
+        """`eval_episodes` deterministic episodes on a separate env with the sensory policy acting."""
+        cfg, c, env, agent = self.cfg, self.counters, self.eval_env, self.agent
+        returns, poses, finals, frames = [], [], [], []
+        for i in range(cfg.eval_episodes):
+            obs, info = env.reset(seed=_episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True))
+            agent.begin_episode(obs, training=False)
+            total, done = 0.0, False
+            video = cfg.save_video and i == 0
+            while not done:
+                action = agent.act(obs, env.sensor_due, "eval")
+                obs, reward, terminated, truncated, info = env.step(action)
+                agent.observe(obs, action, reward, info, training=False)
+                total += reward
+                poses.append(info["camera_pose"])
+                done = terminated or truncated
+                if video:
+                    frames.append(self._video_frame(obs))
+            agent.end_episode(obs, training=False)
+            returns.append(total)
+            finals.append(info["camera_pose"])
+        pose, final = np.mean(poses, axis=0), np.mean(finals, axis=0)
+        row = {"step": c.env_steps, "return": float(np.mean(returns)), "return_std": float(np.std(returns)),
+               "return_min": float(np.min(returns)), "return_max": float(np.max(returns)), "episodes": len(returns),
+               "camera_d": pose[0], "camera_az": pose[1], "camera_el": pose[2],
+               "final_camera_d": final[0], "final_camera_az": final[1], "final_camera_el": final[2],
+               "wall_s": time.time() - start_wall}
+        self.eval_log.write(row)
+        c.evals += 1
+        c.next_eval = (c.env_steps // cfg.eval_every_env_steps + 1) * cfg.eval_every_env_steps
+        if frames:
+            self._write_video(frames, c.env_steps)
+        self._log(f"| eval  | step {c.env_steps:>8,} | R {row['return']:8.1f} +- {row['return_std']:.1f} | "
+                  f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f}) | {len(returns)} episodes")
+
+    def _video_frame(self, obs: dict) -> np.ndarray:
+        agent_view = obs["pixels"][:3]
+        third = self.eval_env.render_view(camera=self.eval_env.task.fixed_camera, size=agent_view.shape[-1])
+        return np.concatenate([agent_view, third], axis=-1).transpose(1, 2, 0)
+
+    def _write_video(self, frames: list[np.ndarray], step: int) -> None:
+        import imageio.v2 as imageio
+
+        out = self.run_dir / "videos"
+        out.mkdir(exist_ok=True)
+        big = [np.kron(f, np.ones((3, 3, 1), np.uint8)) for f in frames]  # 3x upscale for viewing
+        imageio.mimsave(out / f"eval_{step:09d}.gif", big, duration=0.04)
+
+    def last_eval(self) -> dict[str, Any]:
+        from moser.rundir import read_csv
+
+        rows = read_csv(self.run_dir / "eval.csv") if (self.run_dir / "eval.csv").exists() else []
+        return rows[-1] if rows else {}
+
+    def close(self) -> None:
+        for name in ("train_log", "eval_log"):
+            log = getattr(self, name, None)
+            if log is not None:
+                log.close()
+        for env in (getattr(self, "env", None), getattr(self, "eval_env", None)):
+            if env is not None:
+                env.close()
+
+
+def _get(d: dict, dotted: str) -> Any:
+    for part in dotted.split("."):
+        d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
+    return d
