@@ -98,7 +98,9 @@ class MoserAgent:
         block = self._block
         if block is not None:
             if info.get("sensor_applied"):
-                block.out_of_bounds = bool(info.get("sensor_out_of_bounds", False))
+                # The sensory episode ends only where the env says so (out of bounds with 'reset';
+                # with 'clip' the camera stays at the boundary and the episode goes on).
+                block.out_of_bounds = bool(info.get("sensor_terminal", info.get("sensor_out_of_bounds", False)))
             cond = torch.as_tensor(condition, device=self.device).unsqueeze(0) if self.wm.cond_dim else None
             block.add_frame(post["logits"], prior["logits"], self.wm.rssm.feat(post), cond, pixels, reward)
 

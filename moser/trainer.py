@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from moser.config import RESUMABLE_CHANGES, MoserConfig, config_diff, to_dict
-from moser.rundir import CsvLog, atomic_torch_save, atomic_write_json, environment_info, trim_csv
+from moser.rundir import CsvLog, atomic_torch_save, atomic_write_bytes, atomic_write_json, environment_info, trim_csv
 
 TRAIN_COLUMNS = [
     "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
@@ -212,7 +212,7 @@ class Trainer:
         row.update({k: v for k, v in sensory_stats.items() if k in TRAIN_COLUMNS})
         self.train_log.write(row)
         if c.episodes % cfg.log_every_episodes == 0:
-            eta = (cfg.total_env_steps - c.env_steps) / max(1e-9, row["steps_per_s"])
+            eta = max(0, cfg.total_env_steps - c.env_steps) / max(1e-9, row["steps_per_s"])
             self._log(f"| train | step {c.env_steps:>8,} | ep {c.episodes:>4} | R {ep_return:8.1f} | "
                       f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f}) | upd {agent.updates:>6} | "
                       f"{row['steps_per_s']:6.1f} env steps/s | ETA {eta / 60:6.1f} min")
@@ -236,6 +236,8 @@ class Trainer:
                 if video:
                     frames.append(self._video_frame(obs))
             agent.end_episode(obs, training=False)
+            if i == 0:
+                path = poses[:]  # the first evaluation episode's camera path, one pose per agent step
             returns.append(total)
             finals.append(info["camera_pose"])
         pose, final = np.mean(poses, axis=0), np.mean(finals, axis=0)
@@ -245,12 +247,19 @@ class Trainer:
                "final_camera_d": final[0], "final_camera_az": final[1], "final_camera_el": final[2],
                "wall_s": time.time() - start_wall}
         self.eval_log.write(row)
+        self._write_camera_path(path, c.env_steps)
         c.evals += 1
         c.next_eval = (c.env_steps // cfg.eval_every_env_steps + 1) * cfg.eval_every_env_steps
         if frames:
             self._write_video(frames, c.env_steps)
         self._log(f"| eval  | step {c.env_steps:>8,} | R {row['return']:8.1f} +- {row['return_std']:.1f} | "
                   f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f}) | {len(returns)} episodes")
+
+    def _write_camera_path(self, path: list, step: int) -> None:
+        """camera_path.csv: the latest evaluation's first-episode camera path (for Fig. 6-style plots)."""
+        lines = ["eval_step,t,camera_d,camera_az,camera_el"]
+        lines += [f"{step},{t},{p[0]:.6g},{p[1]:.6g},{p[2]:.6g}" for t, p in enumerate(path)]
+        atomic_write_bytes(self.run_dir / "camera_path.csv", ("\n".join(lines) + "\n").encode())
 
     def _video_frame(self, obs: dict) -> np.ndarray:
         agent_view = obs["pixels"][:3]

@@ -13,6 +13,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "list": ("reproduce.listing:main", "tasks, methods, presets and experiments"),
     "train": ("moser.train:main", "train one MOSER run (resumes when the run directory exists)"),
+    "ablation": ("reproduce.ablation:main", "one MOSER ablation run: --remove vwm|amim|nfp|frm (Fig. 5a)"),
     "smoke": ("reproduce.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
     "fig1": ("reproduce.fig1:main", "Fig. 1: MINE mutual information per viewpoint on Walker2d"),
     "mine": ("moser.mine:main", "estimate I(X;Y) with MINE for arrays saved in .npy/.npz files"),

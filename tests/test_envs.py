@@ -337,3 +337,48 @@ def test_bad_actions_fail_clearly():
     with pytest.raises(RuntimeError, match="closed"):
         env.reset()
     env.close()  # a second close is harmless
+
+
+# ---- API conformance, custom specs, the view grid ----------------------------------------------
+def test_gymnasium_env_checker_passes():
+    from gymnasium.utils.env_checker import check_env
+
+    with env_of("reacher_easy") as env:
+        check_env(env, skip_render_check=True)
+
+
+def test_custom_taskspec_with_another_lookat():
+    import dataclasses
+
+    spec = dataclasses.replace(TASKS["reacher_easy"], lookat="finger", start_pose=(0.5, 45, -60))
+    with env_of(spec) as env:
+        obs, info = env.reset(seed=0)
+        m = env.physics.model.ptr
+        np.testing.assert_allclose(env.lookat(), env.physics.data.ptr.geom_xpos[m.geom("finger").id])
+        np.testing.assert_allclose(info["camera_pose"], [0.5, 45, -60])
+    with pytest.raises(ValueError, match="look-at geom 'nose'"):
+        make_env(dataclasses.replace(spec, lookat="nose"))
+
+
+def test_view_grid_png(tmp_path):
+    from moser.envs.viewgrid import main
+
+    out = tmp_path / "views.png"
+    assert main(["--tasks", "reacher_easy", "--size", "16", "--quality", "fast", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_paper_quality_matches_dm_control_movable_camera():
+    """Our persistent renderer gives the same frame as dm_control's MovableCamera (the release's API)."""
+    from dm_control.mujoco.engine import MovableCamera
+
+    with env_of("walker_walk", render_quality="paper") as env:
+        env.reset(seed=0)
+        obs, *_, info = env.step(env.action_space.sample())
+        cam = MovableCamera(env.physics, 64, 64)
+        try:
+            cam.set_pose(env.lookat(), *info["camera_pose"])
+            np.testing.assert_array_equal(cam.render().transpose(2, 0, 1), obs["pixels"])
+        finally:
+            cam._scene.free()  # noqa: SLF001 - free the scene now, not at interpreter exit
+            env.physics.contexts.free()

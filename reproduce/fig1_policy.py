@@ -1,0 +1,438 @@
+"""The cheaper Fig. 1 policy: a state-based SAC teacher, distilled into a pixel student by DAgger.
+
+The paper trains one pixel policy per viewpoint with RL for 1M steps. That is GPU work, so Fig. 1
+here trains a state-based SAC teacher once (on the 17-d Walker2d observation; shared by all
+viewpoints and seeds, cached), then, per viewpoint, a pixel student (frame-stacked 64x64 images
+of that viewpoint only) by DAgger: roll out a teacher/student mixture, label every visited frame
+with the teacher's action, fit the student by regression, repeat. The student sees nothing but
+pixels, so its test return reflects how much of the state the viewpoint reveals.
+
+Every stage checkpoints into its directory with atomic writes (tmp file + os.replace), so a
+killed run resumes from the last finished chunk.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
+
+Log = Callable[[str], None]
+
+
+def _atomic_torch_save(obj: object, path: Path) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a text file so that readers see the old or the new version, never half of one."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _atomic_savez(path: Path, **arrays: np.ndarray) -> None:
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def device_auto() -> torch.device:
+    """CUDA when present, else CPU."""
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
+# ============================================================================ teacher: SAC
+@dataclass(frozen=True)
+class SacConfig:
+    """State-based SAC teacher on Walker2d-v5 (one per profile, shared by every viewpoint)."""
+
+    total_steps: int = 50_000
+    """Environment steps (one update per step after ``start_steps``)."""
+    start_steps: int = 5_000
+    """Uniform-random actions before learning starts."""
+    batch_size: int = 128
+    """Replay minibatch."""
+    hidden: int = 128
+    """Width of the two hidden layers of actor and critics."""
+    lr: float = 3e-4
+    """Adam rate of actor, critics and temperature."""
+    gamma: float = 0.99
+    """Discount."""
+    tau: float = 0.005
+    """Polyak rate of the target critics."""
+    checkpoint_every: int = 10_000
+    """Steps between resumable checkpoints (networks, optimisers, replay, counters)."""
+    eval_episodes: int = 5
+    """Deterministic episodes that measure the finished teacher."""
+    seed: int = 0
+    """Teacher seed (the same teacher serves every student seed)."""
+
+
+def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(d_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
+                         nn.Linear(hidden, d_out))
+
+
+class SacActor(nn.Module):
+    """Tanh-squashed Gaussian policy on the 17-d state."""
+
+    def __init__(self, hidden: int) -> None:
+        super().__init__()
+        self.net = _mlp(STATE_DIM, hidden, 2 * ACTION_DIM)
+
+    def forward(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mu, log_std = self.net(s).chunk(2, -1)
+        return mu, log_std.clamp(-5.0, 2.0)
+
+    def sample(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mu, log_std = self(s)
+        std = log_std.exp()
+        u = mu + std * torch.randn_like(mu)
+        a = torch.tanh(u)
+        # log N(u) minus the tanh Jacobian (numerically stable form)
+        logp = (-0.5 * ((u - mu) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        logp = logp - (2 * (math.log(2.0) - u - F.softplus(-2 * u))).sum(-1)
+        return a, logp
+
+    @torch.no_grad()
+    def act(self, s: np.ndarray) -> np.ndarray:
+        """Deterministic action tanh(mean) for a batch or a single state."""
+        p = next(self.parameters())
+        st = torch.as_tensor(s, dtype=torch.float32, device=p.device)
+        return torch.tanh(self(st)[0]).cpu().numpy()
+
+
+class TwinQ(nn.Module):
+    """Two Q networks evaluated as one batched ensemble (fewer small ops: CPU-bound on Python)."""
+
+    def __init__(self, hidden: int, n: int = 2) -> None:
+        super().__init__()
+        dims = [STATE_DIM + ACTION_DIM, hidden, hidden, 1]
+        self.w = nn.ParameterList()
+        self.b = nn.ParameterList()
+        for d_in, d_out in zip(dims[:-1], dims[1:]):
+            bound = 1.0 / math.sqrt(d_in)  # nn.Linear's default init
+            self.w.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
+            self.b.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
+
+    def forward(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """(n, B) Q values."""
+        x = torch.cat([s, a], -1).unsqueeze(0).expand(self.w[0].shape[0], -1, -1)
+        for i, (w, b) in enumerate(zip(self.w, self.b)):
+            x = torch.baddbmm(b, x, w)
+            if i < len(self.w) - 1:
+                x = F.relu(x)
+        return x.squeeze(-1)
+
+
+def evaluate_state_policy(actor: SacActor, episodes: int, seed: int, max_steps: int = 1000) -> list[float]:
+    """Returns of deterministic episodes of the teacher (no rendering)."""
+    rets = []
+    with WalkerCam(None, max_episode_steps=max_steps) as env:
+        for ep in range(episodes):
+            obs, _, _ = env.reset(seed=seed + ep)
+            total, done = 0.0, False
+            while not done:
+                obs, _, _, r, term, trunc = env.step(actor.act(obs))
+                total += r
+                done = term or trunc
+            rets.append(total)
+    return rets
+
+
+def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
+    """Train (or resume, or load when finished) the SAC teacher in ``run_dir``."""
+    run_dir.mkdir(parents=True, exist_ok=True)
+    final, ckpt, meta_path = run_dir / "teacher.pt", run_dir / "checkpoint.pt", run_dir / "teacher.json"
+    dev = device_auto()
+    actor = SacActor(cfg.hidden).to(dev)
+    if final.exists() and meta_path.exists():
+        meta = json.loads(meta_path.read_text())
+        if meta.get("config") != asdict(cfg):
+            raise ValueError(f"{run_dir}: a teacher with another config is stored there; use another --out")
+        actor.load_state_dict(torch.load(final, map_location=dev))
+        return actor
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    critic, critic_t = TwinQ(cfg.hidden).to(dev), TwinQ(cfg.hidden).to(dev)
+    critic_t.load_state_dict(critic.state_dict())
+    log_alpha = torch.zeros((), device=dev, requires_grad=True)
+    opt_a = torch.optim.Adam(actor.parameters(), lr=cfg.lr)
+    opt_c = torch.optim.Adam(critic.parameters(), lr=cfg.lr)
+    opt_t = torch.optim.Adam([log_alpha], lr=cfg.lr)
+    n = cfg.total_steps
+    S, A = np.zeros((n, STATE_DIM), np.float32), np.zeros((n, ACTION_DIM), np.float32)
+    R, D, S2 = np.zeros(n, np.float32), np.zeros(n, np.float32), np.zeros((n, STATE_DIM), np.float32)
+    step, episodes, ep_ret, recent = 0, 0, 0.0, []
+    if ckpt.exists():
+        c = torch.load(ckpt, map_location=dev, weights_only=False)
+        if c["config"] != asdict(cfg):
+            raise ValueError(f"{run_dir}: checkpoint from another teacher config; use another --out")
+        for m, k in ((actor, "actor"), (critic, "critic"), (critic_t, "critic_t"), (opt_a, "opt_a"),
+                     (opt_c, "opt_c"), (opt_t, "opt_t")):
+            m.load_state_dict(c[k])
+        with torch.no_grad():
+            log_alpha.copy_(c["log_alpha"])
+        step, episodes, recent = c["step"], c["episodes"], c["recent"]
+        S[:step], A[:step], R[:step], D[:step], S2[:step] = (c["replay"][k] for k in "SARDT")
+        rng.bit_generator.state = c["np_rng"]
+        torch.set_rng_state(c["torch_rng"])
+        log(f"teacher: resumed at step {step}")
+    target_ent = -float(ACTION_DIM)
+    target_params, online_params = list(critic_t.parameters()), list(critic.parameters())
+    t0 = time.perf_counter()
+    env = WalkerCam(None)
+    # A resumed run starts a fresh episode; the replay already holds the old transitions.
+    obs, _, _ = env.reset(seed=cfg.seed + 10_000 + episodes)
+    while step < n:
+        if step < cfg.start_steps:
+            a = rng.uniform(-1, 1, ACTION_DIM).astype(np.float32)
+        else:
+            with torch.no_grad():
+                a = actor.sample(torch.as_tensor(obs, device=dev)[None])[0][0].cpu().numpy()
+        obs2, _, _, r, term, trunc = env.step(a)
+        S[step], A[step], R[step], D[step], S2[step] = obs, a, r, float(term), obs2
+        ep_ret += r
+        obs = obs2
+        step += 1
+        if term or trunc:
+            episodes += 1
+            recent = (recent + [ep_ret])[-10:]
+            ep_ret = 0.0
+            obs, _, _ = env.reset(seed=cfg.seed + 10_000 + episodes)
+        if step >= cfg.start_steps:
+            idx = torch.as_tensor(rng.integers(0, step, cfg.batch_size))
+            s, a_, r_, d_, s2 = (torch.as_tensor(arr[idx], device=dev) for arr in (S, A, R, D, S2))
+            alpha = log_alpha.exp().detach()
+            with torch.no_grad():
+                a2, logp2 = actor.sample(s2)
+                y = r_ + cfg.gamma * (1 - d_) * (critic_t(s2, a2).min(0).values - alpha * logp2)
+            loss_c = (critic(s, a_) - y).square().mean(1).sum()
+            opt_c.zero_grad(set_to_none=True)
+            loss_c.backward()
+            opt_c.step()
+            an, logp = actor.sample(s)
+            loss_a = (alpha * logp - critic(s, an).min(0).values).mean()
+            opt_a.zero_grad(set_to_none=True)
+            loss_a.backward()
+            opt_a.step()
+            loss_t = -(log_alpha * (logp.detach() + target_ent)).mean()
+            opt_t.zero_grad(set_to_none=True)
+            loss_t.backward()
+            opt_t.step()
+            with torch.no_grad():
+                torch._foreach_lerp_(target_params, online_params, cfg.tau)
+        if step % cfg.checkpoint_every == 0 or step == n:
+            mean_ret = float(np.mean(recent)) if recent else float("nan")
+            log(f"teacher: step {step}/{n}, episodes {episodes}, return (last 10) {mean_ret:.0f}, "
+                f"{time.perf_counter() - t0:.0f} s")
+            if step < n:
+                _atomic_torch_save({
+                    "config": asdict(cfg), "actor": actor.state_dict(), "critic": critic.state_dict(),
+                    "critic_t": critic_t.state_dict(), "opt_a": opt_a.state_dict(), "opt_c": opt_c.state_dict(),
+                    "opt_t": opt_t.state_dict(), "log_alpha": log_alpha.detach().clone(), "step": step,
+                    "episodes": episodes, "recent": recent, "np_rng": rng.bit_generator.state,
+                    "torch_rng": torch.get_rng_state(),
+                    "replay": {"S": S[:step], "A": A[:step], "R": R[:step], "D": D[:step], "T": S2[:step]},
+                }, ckpt)
+    env.close()
+    rets = evaluate_state_policy(actor, cfg.eval_episodes, seed=cfg.seed + 999)
+    _atomic_torch_save(actor.state_dict(), final)
+    atomic_write_text(meta_path, json.dumps({"config": asdict(cfg), "eval_returns": rets,
+                                             "train_wall_s": time.perf_counter() - t0}, indent=1))
+    ckpt.unlink(missing_ok=True)  # the replay is no longer needed
+    log(f"teacher: done, deterministic return {np.mean(rets):.0f} +- {np.std(rets):.0f} over {len(rets)} episodes")
+    return actor
+
+
+# ============================================================================ student: DAgger
+@dataclass(frozen=True)
+class StudentConfig:
+    """Pixel student distilled from the teacher by DAgger at one viewpoint."""
+
+    iterations: int = 4
+    """DAgger rounds (collect, relabel, refit). Round 0 follows the teacher."""
+    steps_per_iteration: int = 2000
+    """Environment steps collected per round."""
+    grad_steps_per_iteration: int = 600
+    """Regression steps on the aggregated data set after each round."""
+    batch_size: int = 64
+    """Frames per regression step."""
+    lr: float = 3e-4
+    """Adam rate."""
+    frame_stack: int = 3
+    """Frames stacked as the student's input (velocities are invisible in one frame)."""
+    beta_decay: float = 0.5
+    """Probability that the teacher acts in round i is beta_decay ** i."""
+    augment_pad: int = 4
+    """Random-shift augmentation (pixels of edge padding) during regression; 0 turns it off."""
+    max_episode_steps: int = 1000
+    """Episode cap during collection and test."""
+
+
+class StudentNet(nn.Module):
+    """(B, 3*k, 64, 64) uint8 frames -> tanh action."""
+
+    def __init__(self, frame_stack: int, size: int = 64) -> None:
+        super().__init__()
+        c = 3 * frame_stack
+        self.conv = nn.Sequential(
+            nn.Conv2d(c, 32, 4, 2, 1), nn.ReLU(), nn.Conv2d(32, 64, 4, 2, 1), nn.ReLU(),
+            nn.Conv2d(64, 64, 4, 2, 1), nn.ReLU(), nn.Conv2d(64, 64, 4, 2, 1), nn.ReLU())
+        n_flat = 64 * (size // 16) ** 2
+        self.head = nn.Sequential(nn.Linear(n_flat, 256), nn.LayerNorm(256), nn.ReLU(), nn.Linear(256, 256),
+                                  nn.ReLU(), nn.Linear(256, ACTION_DIM), nn.Tanh())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.conv(x.float() / 255.0 - 0.5).flatten(1))
+
+    @torch.no_grad()
+    def act(self, stack: np.ndarray) -> np.ndarray:
+        p = next(self.parameters())
+        return self(torch.as_tensor(stack, device=p.device)[None])[0].cpu().numpy()
+
+
+def _random_shift(x: torch.Tensor, pad: int, gen: torch.Generator) -> torch.Tensor:
+    """DrQ-style shift: pad by replicating edges, crop back at a random offset per sample."""
+    b, _, h, w = x.shape
+    xp = F.pad(x, (pad, pad, pad, pad), mode="replicate")
+    ox = torch.randint(0, 2 * pad + 1, (b,), generator=gen)
+    oy = torch.randint(0, 2 * pad + 1, (b,), generator=gen)
+    rows = (oy[:, None] + torch.arange(h)[None]).to(x.device)
+    cols = (ox[:, None] + torch.arange(w)[None]).to(x.device)
+    return xp[torch.arange(b, device=x.device)[:, None, None, None], torch.arange(x.shape[1], device=x.device)[None, :, None, None],
+              rows[:, None, :, None], cols[:, None, None, :]]
+
+
+class FrameStacker:
+    """Keeps the last k frames of the current episode (the first frame repeated at reset)."""
+
+    def __init__(self, k: int) -> None:
+        self.k, self.frames = k, []
+
+    def reset(self, frame: np.ndarray) -> np.ndarray:
+        self.frames = [frame] * self.k
+        return np.concatenate(self.frames, 0)
+
+    def push(self, frame: np.ndarray) -> np.ndarray:
+        self.frames = self.frames[1:] + [frame]
+        return np.concatenate(self.frames, 0)
+
+
+def _stack_index(episode_start: np.ndarray, k: int) -> np.ndarray:
+    """For each stored frame, the indices of its k-frame stack (clamped at the episode start)."""
+    n = len(episode_start)
+    idx = np.arange(n)[:, None] + np.arange(-k + 1, 1)[None]
+    return np.maximum(idx, episode_start[:, None])
+
+
+def train_student(cfg: StudentConfig, teacher: SacActor, viewpoint: Viewpoint, run_dir: Path, seed: int, *,
+                  fast_render: bool = True, log: Log = print) -> StudentNet:
+    """DAgger for one (viewpoint, seed); resumes after the last finished round."""
+    dev = device_auto()
+    student = StudentNet(cfg.frame_stack).to(dev)
+    opt = torch.optim.Adam(student.parameters(), lr=cfg.lr)
+    state_path, ckpt, data_path = run_dir / "dagger.json", run_dir / "student.pt", run_dir / "dagger_data.npz"
+    frames: list[np.ndarray] = []
+    labels: list[np.ndarray] = []
+    starts: list[int] = []
+    done_rounds = 0
+    if state_path.exists():
+        done_rounds = json.loads(state_path.read_text())["rounds_done"]
+        c = torch.load(ckpt, map_location=dev, weights_only=False)
+        student.load_state_dict(c["student"])
+        opt.load_state_dict(c["opt"])
+        if done_rounds >= cfg.iterations:
+            return student
+        with np.load(data_path) as z:
+            frames, labels, starts = list(z["frames"]), list(z["labels"]), list(z["starts"])
+        log(f"  {viewpoint.name} seed {seed}: resuming DAgger after round {done_rounds}")
+    torch.manual_seed(seed * 7919 + done_rounds)
+    rng = np.random.default_rng([seed, done_rounds])
+    gen = torch.Generator().manual_seed(seed * 31 + done_rounds)
+    with WalkerCam(viewpoint, fast_render=fast_render, max_episode_steps=cfg.max_episode_steps) as env:
+        for it in range(done_rounds, cfg.iterations):
+            t0 = time.perf_counter()
+            beta = cfg.beta_decay ** it
+            stacker = FrameStacker(cfg.frame_stack)
+            obs, _, img = env.reset(seed=seed * 100_000 + it * 1000)
+            stack, ep, ep_ret, rets, first = stacker.reset(img), 0, 0.0, [], len(frames)
+            for t in range(cfg.steps_per_iteration):
+                a_teacher = teacher.act(obs)
+                frames.append(img)
+                labels.append(a_teacher.astype(np.float32))
+                starts.append(first)
+                a = a_teacher if rng.random() < beta else student.act(stack)
+                obs, _, img, r, term, trunc = env.step(a)
+                ep_ret += r
+                stack = stacker.push(img)
+                if term or trunc:
+                    rets.append(ep_ret)
+                    ep += 1
+                    obs, _, img = env.reset(seed=seed * 100_000 + it * 1000 + ep)
+                    stack, ep_ret, first = stacker.reset(img), 0.0, len(frames)
+            # Regression on everything collected so far (the DAgger aggregate).
+            F_t = torch.as_tensor(np.stack(frames), device=dev)
+            L_t = torch.as_tensor(np.stack(labels), device=dev)
+            idx_all = torch.as_tensor(_stack_index(np.asarray(starts), cfg.frame_stack), device=dev)
+            losses = []
+            for g in range(cfg.grad_steps_per_iteration):
+                b = torch.randint(len(F_t), (min(cfg.batch_size, len(F_t)),), generator=gen).to(dev)
+                x = F_t[idx_all[b]].flatten(1, 2)  # (B, k*3, H, W)
+                if cfg.augment_pad > 0:
+                    x = _random_shift(x.float(), cfg.augment_pad, gen)
+                loss = F.mse_loss(student(x), L_t[b])
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
+                losses.append(loss.item())
+            tail = losses[-max(1, len(losses) // 10):]
+            log(f"  {viewpoint.name} seed {seed}: DAgger round {it + 1}/{cfg.iterations} (beta {beta:.2f}), "
+                f"{len(frames)} frames, episode return {np.mean(rets) if rets else float('nan'):.0f}, "
+                f"BC loss {np.mean(tail):.4f}, {time.perf_counter() - t0:.0f} s")
+            _atomic_savez(data_path, frames=np.stack(frames), labels=np.stack(labels), starts=np.asarray(starts))
+            _atomic_torch_save({"student": student.state_dict(), "opt": opt.state_dict()}, ckpt)
+            atomic_write_text(state_path, json.dumps({"rounds_done": it + 1}))
+    return student
+
+
+def rollout_student(student: StudentNet, viewpoint: Viewpoint, *, episodes: int, min_samples: int,
+                    max_episodes: int, seed: int, frame_stack: int, max_episode_steps: int,
+                    fast_render: bool = True) -> dict[str, np.ndarray]:
+    """Test episodes of the pixel student alone.
+
+    Runs ``episodes`` episodes, then more (up to ``max_episodes``) until at least ``min_samples``
+    (image, true state) pairs exist, so that MINE has data even when the student falls early.
+    Returns images (N, 3, H, W) uint8, states (N, 18), returns (E,) and lengths (E,).
+    """
+    imgs, states, rets, lens = [], [], [], []
+    with WalkerCam(viewpoint, fast_render=fast_render, max_episode_steps=max_episode_steps) as env:
+        ep = 0
+        while ep < episodes or (len(imgs) < min_samples and ep < max_episodes):
+            stacker = FrameStacker(frame_stack)
+            _, st, img = env.reset(seed=10**7 + seed * 1000 + ep)
+            stack, total, n, done = stacker.reset(img), 0.0, 0, False
+            while not done:
+                imgs.append(img)
+                states.append(st)
+                _, st, img, r, term, trunc = env.step(student.act(stack))
+                stack = stacker.push(img)
+                total, n, done = total + r, n + 1, term or trunc
+            rets.append(total)
+            lens.append(n)
+            ep += 1
+    return {"images": np.stack(imgs), "states": np.stack(states), "returns": np.asarray(rets, np.float64),
+            "lengths": np.asarray(lens, np.int64)}

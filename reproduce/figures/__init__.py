@@ -1,0 +1,1 @@
+"""Figures drawn from run CSVs only (no torch, no dm_control)."""

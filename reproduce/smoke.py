@@ -1,0 +1,38 @@
+"""`reproduce smoke`: one smoke MOSER run, then a figure of its return and camera path.
+
+The run directory is results/smoke/moser_<task>_seed<k>; rerunning resumes or, once finished,
+only redraws the figure.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="reproduce smoke", description=__doc__)
+    parser.add_argument("--task", default="walker_walk")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--preset", default="smoke", help="smoke (default), small or paper")
+    parser.add_argument("--out", default="results/smoke", help="folder for the run directory")
+    parser.add_argument("--figure", default=None, help="default paper_figures/<preset>_moser_<task>.png")
+    args = parser.parse_args(argv)
+    from moser.config import ConfigError, make_config
+    from moser.train import train
+    from reproduce.figures.run_summary import plot_run
+
+    try:
+        cfg = make_config(args.preset, task=args.task, seed=args.seed)
+        from moser.envs import get_task
+
+        get_task(cfg.task)
+    except (ConfigError, KeyError, ValueError) as err:
+        print(f"reproduce smoke: {err}", file=sys.stderr)
+        return 2
+    run_dir = Path(args.out) / f"moser_{args.task}_seed{args.seed}"
+    result = train(cfg, run_dir)
+    figure = Path(args.figure or f"paper_figures/{args.preset}_moser_{args.task}.png")
+    plot_run(run_dir, figure, title=f"MOSER {args.preset} run: {args.task}, seed {args.seed}")
+    print(f"final evaluation return {float(result.get('return', 'nan')):.1f}; figure {figure}; run {run_dir}")
+    return 0
