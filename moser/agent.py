@@ -98,9 +98,10 @@ class MoserAgent:
         block = self._block
         if block is not None:
             if info.get("sensor_applied"):
-                # The sensory episode ends only where the env says so (out of bounds with 'reset';
-                # with 'clip' the camera stays at the boundary and the episode goes on).
-                block.out_of_bounds = bool(info.get("sensor_terminal", info.get("sensor_out_of_bounds", False)))
+                # Out of bounds: with 'reset' the env puts the camera back at the start pose and
+                # reports a sensory terminal, which only ends the SAC episode if configured.
+                block.out_of_bounds = bool(info.get("sensor_out_of_bounds", False))
+                block.terminal = self.cfg.sensory.terminal_on_reset and bool(info.get("sensor_terminal", False))
             cond = torch.as_tensor(condition, device=self.device).unsqueeze(0) if self.wm.cond_dim else None
             block.add_frame(post["logits"], prior["logits"], self.wm.rssm.feat(post), cond, pixels, reward)
 
@@ -111,7 +112,7 @@ class MoserAgent:
             return
         reward, terms = block_reward(self.wm, block, self.cfg.intrinsic)
         scalars = self.sensory.observe(np.asarray(block.camera_before, np.float32), np.asarray(block.sensor_action, np.float32),
-                                       reward, np.asarray(camera_after, np.float32), block.out_of_bounds, self.rng)
+                                       reward, np.asarray(camera_after, np.float32), block.terminal, self.rng)
         stats = self._episode_stats
         stats["sensor_reward"].append(reward)
         stats["sensor_out_of_bounds"].append(float(block.out_of_bounds))

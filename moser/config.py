@@ -80,6 +80,11 @@ class SensoryConfig:
     tau: float = 0.005
     """Polyak rate of the target critics."""
     gamma: float = 0.99
+    terminal_on_reset: bool = False
+    """Whether a camera reset (leaving the box with out_of_bounds='reset') ends the sensory
+    episode without bootstrapping, as in the release. Off by default: the paper's AMIM (-H) and
+    NFP (a log-density with its constant) make r^s negative almost everywhere, so a terminal
+    becomes a reward the policy seeks (measured: half of all reacher blocks ended out of bounds)."""
     updates_per_block: int = 1
     """SAC updates after each sensory transition (release `--sensor-policy-update-num 1`)."""
     log_std_min: float = -5.0

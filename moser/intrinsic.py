@@ -47,6 +47,8 @@ class SensoryBlock:
     """Normalised camera state c_t the sensory action was chosen from."""
     sensor_action: list[float]
     out_of_bounds: bool = False
+    terminal: bool = False
+    """Whether the block ends the sensory episode (no bootstrap in the SAC target)."""
     post_logits: list[torch.Tensor] = field(default_factory=list)
     prior_logits: list[torch.Tensor] = field(default_factory=list)
     feats: list[torch.Tensor] = field(default_factory=list)

@@ -64,7 +64,7 @@ class MineConfig:
     """Width of the MLP head (and of the vector trunk)."""
     depth: int = 2
     """Hidden layers of the MLP head."""
-    conv_channels: int = 32
+    conv_channels: int = 16
     """Channels of the first conv layer for image inputs (doubled in the later layers)."""
     eval_fraction: float = 0.2
     """Share of pairs held out; half selects the best network, half reports the estimate.
@@ -172,8 +172,8 @@ def _check_side(a: np.ndarray, name: str) -> tuple[np.ndarray, str]:
         n, c, h, w = a.shape
         if c not in (1, 2, 3, 4, 6, 9, 12) and w in (1, 3, 4):
             raise ValueError(f"{name}: images look channel-last {a.shape}; pass (N, C, H, W), e.g. a.transpose(0, 3, 1, 2)")
-        if min(h, w) < 16:
-            raise ValueError(f"{name}: images must be at least 16x16, got {h}x{w}")
+        if min(h, w) < 36:
+            raise ValueError(f"{name}: images must be at least 36x36 (the conv trunk's receptive field), got {h}x{w}")
         return a, "image"
     raise ValueError(
         f"{name}: expected (N,) or (N, D) vectors or uint8 (N, C, H, W) images, got shape {a.shape} ({a.ndim}-D)"
@@ -219,18 +219,20 @@ class VectorTrunk(nn.Module):
 
 
 class ConvTrunk(nn.Module):
-    """uint8 (B, C, H, W) images -> features. Four stride-2 convs, then a linear layer."""
+    """uint8 (B, C, H, W) images -> features.
 
-    def __init__(self, shape: tuple[int, int, int], channels: int = 32, out_dim: int = 256) -> None:
+    A DQN-shaped trunk (8x8 stride 4, 4x4 stride 2, 3x3 stride 1) then a linear layer: on a
+    64x64 input it costs about a tenth of a stack of stride-2 4x4 convs, which decides whether
+    an image fit takes minutes or an hour on a CPU.
+    """
+
+    def __init__(self, shape: tuple[int, int, int], channels: int = 16, out_dim: int = 256) -> None:
         super().__init__()
         c, h, w = shape
-        ch = [channels, 2 * channels, 2 * channels, 2 * channels]
-        layers: list[nn.Module] = []
-        d = c
-        for k in ch:
-            layers += [nn.Conv2d(d, k, 4, stride=2, padding=1), nn.ReLU()]
-            d = k
-        self.conv = nn.Sequential(*layers)
+        self.conv = nn.Sequential(
+            nn.Conv2d(c, channels, 8, stride=4), nn.ReLU(),
+            nn.Conv2d(channels, 2 * channels, 4, stride=2), nn.ReLU(),
+            nn.Conv2d(2 * channels, 2 * channels, 3, stride=1), nn.ReLU())
         with torch.no_grad():
             n_flat = self.conv(torch.zeros(1, c, h, w)).numel()
         self.fc = nn.Sequential(nn.Linear(n_flat, out_dim), nn.LayerNorm(out_dim), nn.ReLU())
@@ -436,7 +438,7 @@ def gaussian_pairs(n: int, d: int, rho: float, seed: int = 0) -> tuple[np.ndarra
 
 def gaussian_mi(d: int, rho: float) -> float:
     """Exact I(X;Y) = -(d/2) log(1 - rho^2) nats for d independent pairs with correlation rho."""
-    return -0.5 * d * math.log(1.0 - rho**2)
+    return -0.5 * d * math.log(1.0 - rho**2) + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
 # ----------------------------------------------------------------------------- CLI

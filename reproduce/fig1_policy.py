@@ -25,22 +25,10 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
+from moser.rundir import atomic_torch_save, atomic_write_json
 from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
 
 Log = Callable[[str], None]
-
-
-def _atomic_torch_save(obj: object, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write a text file so that readers see the old or the new version, never half of one."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _atomic_savez(path: Path, **arrays: np.ndarray) -> None:
@@ -59,7 +47,7 @@ def device_auto() -> torch.device:
 class SacConfig:
     """State-based SAC teacher on Walker2d-v5 (one per profile, shared by every viewpoint)."""
 
-    total_steps: int = 50_000
+    total_steps: int = 100_000
     """Environment steps (one update per step after ``start_steps``)."""
     start_steps: int = 5_000
     """Uniform-random actions before learning starts."""
@@ -240,19 +228,19 @@ def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
             log(f"teacher: step {step}/{n}, episodes {episodes}, return (last 10) {mean_ret:.0f}, "
                 f"{time.perf_counter() - t0:.0f} s")
             if step < n:
-                _atomic_torch_save({
+                atomic_torch_save(ckpt, {
                     "config": asdict(cfg), "actor": actor.state_dict(), "critic": critic.state_dict(),
                     "critic_t": critic_t.state_dict(), "opt_a": opt_a.state_dict(), "opt_c": opt_c.state_dict(),
                     "opt_t": opt_t.state_dict(), "log_alpha": log_alpha.detach().clone(), "step": step,
                     "episodes": episodes, "recent": recent, "np_rng": rng.bit_generator.state,
                     "torch_rng": torch.get_rng_state(),
                     "replay": {"S": S[:step], "A": A[:step], "R": R[:step], "D": D[:step], "T": S2[:step]},
-                }, ckpt)
+                })
     env.close()
     rets = evaluate_state_policy(actor, cfg.eval_episodes, seed=cfg.seed + 999)
-    _atomic_torch_save(actor.state_dict(), final)
-    atomic_write_text(meta_path, json.dumps({"config": asdict(cfg), "eval_returns": rets,
-                                             "train_wall_s": time.perf_counter() - t0}, indent=1))
+    atomic_torch_save(final, actor.state_dict())
+    atomic_write_json(meta_path, {"config": asdict(cfg), "eval_returns": rets,
+                                  "train_wall_s": time.perf_counter() - t0})
     ckpt.unlink(missing_ok=True)  # the replay is no longer needed
     log(f"teacher: done, deterministic return {np.mean(rets):.0f} +- {np.std(rets):.0f} over {len(rets)} episodes")
     return actor
@@ -267,7 +255,7 @@ class StudentConfig:
     """DAgger rounds (collect, relabel, refit). Round 0 follows the teacher."""
     steps_per_iteration: int = 2000
     """Environment steps collected per round."""
-    grad_steps_per_iteration: int = 600
+    grad_steps_per_iteration: int = 400
     """Regression steps on the aggregated data set after each round."""
     batch_size: int = 64
     """Frames per regression step."""
@@ -284,15 +272,15 @@ class StudentConfig:
 
 
 class StudentNet(nn.Module):
-    """(B, 3*k, 64, 64) uint8 frames -> tanh action."""
+    """(B, 3*k, 64, 64) uint8 frames -> tanh action. DQN-shaped trunk: cheap enough for CPUs."""
 
     def __init__(self, frame_stack: int, size: int = 64) -> None:
         super().__init__()
         c = 3 * frame_stack
-        self.conv = nn.Sequential(
-            nn.Conv2d(c, 32, 4, 2, 1), nn.ReLU(), nn.Conv2d(32, 64, 4, 2, 1), nn.ReLU(),
-            nn.Conv2d(64, 64, 4, 2, 1), nn.ReLU(), nn.Conv2d(64, 64, 4, 2, 1), nn.ReLU())
-        n_flat = 64 * (size // 16) ** 2
+        self.conv = nn.Sequential(nn.Conv2d(c, 16, 8, 4), nn.ReLU(), nn.Conv2d(16, 32, 4, 2), nn.ReLU(),
+                                  nn.Conv2d(32, 32, 3, 1), nn.ReLU())
+        with torch.no_grad():
+            n_flat = self.conv(torch.zeros(1, c, size, size)).numel()
         self.head = nn.Sequential(nn.Linear(n_flat, 256), nn.LayerNorm(256), nn.ReLU(), nn.Linear(256, 256),
                                   nn.ReLU(), nn.Linear(256, ACTION_DIM), nn.Tanh())
 
@@ -404,8 +392,8 @@ def train_student(cfg: StudentConfig, teacher: SacActor, viewpoint: Viewpoint, r
                 f"{len(frames)} frames, episode return {np.mean(rets) if rets else float('nan'):.0f}, "
                 f"BC loss {np.mean(tail):.4f}, {time.perf_counter() - t0:.0f} s")
             _atomic_savez(data_path, frames=np.stack(frames), labels=np.stack(labels), starts=np.asarray(starts))
-            _atomic_torch_save({"student": student.state_dict(), "opt": opt.state_dict()}, ckpt)
-            atomic_write_text(state_path, json.dumps({"rounds_done": it + 1}))
+            atomic_torch_save(ckpt, {"student": student.state_dict(), "opt": opt.state_dict()})
+            atomic_write_json(state_path, {"rounds_done": it + 1})
     return student
 
 

@@ -381,4 +381,18 @@ def test_paper_quality_matches_dm_control_movable_camera():
             np.testing.assert_array_equal(cam.render().transpose(2, 0, 1), obs["pixels"])
         finally:
             cam._scene.free()  # noqa: SLF001 - free the scene now, not at interpreter exit
-            env.physics.contexts.free()
+            env.physics._free_rendering_contexts()  # noqa: SLF001 - its GL context too
+
+
+def test_mujoco_imported_first_still_renders_headless():
+    """MuJoCo picks its GL backend at import; moser.envs falls back to EGL if it was too late."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import mujoco; from moser.envs import make_env; "
+            "e = make_env('reacher_easy', render_quality='fast'); o, _ = e.reset(); "
+            "assert o['pixels'].std() > 1; e.close(); print('ok')")
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

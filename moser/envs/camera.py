@@ -90,6 +90,27 @@ class SensoryCamera:
         return np.clip((p - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
 
 
+def _use_egl_if_asked(mujoco) -> None:
+    """If MUJOCO_GL=egl but mujoco was imported before it was set (so MuJoCo chose GLFW, which
+    fails headless), point MuJoCo's renderer at its EGL context instead. Best effort: on any
+    surprise (another mujoco layout) it changes nothing and the Renderer error explains."""
+    import os
+    import sys
+
+    if os.environ.get("MUJOCO_GL", "").strip().lower() != "egl" or not sys.platform.startswith("linux"):
+        return
+    try:
+        from mujoco.rendering.classic import gl_context
+
+        current = getattr(gl_context, "GLContext", None)
+        if current is None or not current.__module__.startswith("mujoco.egl"):
+            from mujoco.egl import GLContext
+
+            gl_context.GLContext = GLContext
+    except Exception:  # noqa: BLE001 - leave MuJoCo as it is
+        pass
+
+
 class FrameRenderer:
     """One mujoco.Renderer + one free MjvCamera, built once and reused for every frame.
 
@@ -111,6 +132,7 @@ class FrameRenderer:
         self._model = model
         self.size = int(size)
         self.quality = quality
+        _use_egl_if_asked(mujoco)
         try:
             self._renderer = mujoco.Renderer(model, self.size, self.size)
         except Exception as err:  # noqa: BLE001 - add the usual cause to MuJoCo's terse GL errors

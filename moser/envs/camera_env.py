@@ -88,8 +88,8 @@ class CameraEnv(gym.Env):
         self.sensor_every = spec.sensor_every
 
         self._lookat_geom = self._resolve_lookat(spec.lookat)
-        # The views this env renders each step: ("free", pose) or ("mjcf", camera id).
         self._cam = SensoryCamera(spec.start_pose, spec.bounds, spec.sensor_scale, out_of_bounds)
+        # The views rendered each step: None (the agent's camera) or [("free", pose) | ("mjcf", id)].
         if variant == "active":
             self._views = None
         elif variant == "fixed":
@@ -116,10 +116,9 @@ class CameraEnv(gym.Env):
     # ---- views and look-at -----------------------------------------------------------------
     def _resolve_lookat(self, lookat):
         if isinstance(lookat, str):
-            gid = self._model.geom(lookat).id if lookat in self._geom_names() else -1
-            if gid < 0:
+            if lookat not in self._geom_names():
                 raise ValueError(f"{self.task.name}: look-at geom {lookat!r} not in the model")
-            return gid
+            return self._model.geom(lookat).id
         xyz = np.asarray(lookat, dtype=np.float64)
         if xyz.shape != (3,) or not np.all(np.isfinite(xyz)):
             raise ValueError(f"{self.task.name}: lookat must be a geom name or 3 finite numbers; got {lookat!r}")
@@ -159,12 +158,12 @@ class CameraEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options=None):
         """Start an episode; the camera goes back to the start pose. Returns (obs, info)."""
         self._check_open()
+        if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
+            raise ValueError(f"seed must be an int >= 0; got {seed!r}")
         super().reset(seed=seed)
         if seed is None and not self._seeded_once:
             seed = self._seed  # the first reset uses the constructor's seed
         if seed is not None:
-            if not isinstance(seed, (int, np.integer)) or seed < 0:
-                raise ValueError(f"seed must be an int >= 0; got {seed!r}")
             self._reseed(self._env, int(seed))
             self.action_space.seed(int(seed))
         self._seeded_once = True
@@ -241,10 +240,14 @@ class CameraEnv(gym.Env):
         """An extra (3, size, size) uint8 frame, e.g. for a third-person eval video.
 
         pose=(d, az, el): a free camera at the task's look-at (any finite pose, not only legal ones);
-        camera: an MJCF camera id or name; neither: the agent's current view. Uses its own
+        camera: an MJCF camera id or name (a 3-tuple counts as a pose); neither: the agent's view. Uses its own
         renderer (same render quality), so neither the state nor the agent's renderer changes.
         """
         self._check_open()
+        if isinstance(camera, tuple):  # a registry view given as a pose, e.g. a TaskSpec.fixed_camera
+            if pose is not None:
+                raise ValueError("render_view takes pose= or camera=, not both")
+            pose, camera = camera, None
         if pose is not None and camera is not None:
             raise ValueError("render_view takes pose= or camera=, not both")
         if not isinstance(size, (int, np.integer)) or size < 1:

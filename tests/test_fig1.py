@@ -1,0 +1,102 @@
+"""Fig. 1 pipeline: smoke end to end, skip on rerun, refusal of a changed config, plot from CSV."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from reproduce import fig1
+from reproduce.fig1_walker import VIEWPOINTS
+
+
+def _rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_plan_and_profiles():
+    runs = fig1.plan("smoke", 2)
+    assert len(runs) == 12 and runs[0] == fig1.Fig1Run("smoke", VIEWPOINTS[0].name, 0)
+    assert runs[1].run_dir("results").as_posix() == f"results/fig1/smoke/runs/{VIEWPOINTS[0].name}_seed1"
+    with pytest.raises(ValueError, match="unknown viewpoint"):
+        fig1.plan("smoke", 1, ["nowhere"])
+    with pytest.raises(ValueError, match="unknown fig1 profile"):
+        fig1.get_profile("huge")
+    assert set(fig1.PROFILE_NAMES) == {"smoke", "small", "paper"}
+    assert len(VIEWPOINTS) == 6 and len({v.name for v in VIEWPOINTS}) == 6
+
+
+def test_smoke_end_to_end_then_skip(tmp_path, capsys):
+    out, figs = tmp_path / "results", tmp_path / "figs"
+    args = ["--profile", "smoke", "--out", str(out), "--figures", str(figs), "--viewpoints", "side_close,behind"]
+    assert fig1.main(args) == 0
+    rows = _rows(out / "fig1.csv")
+    assert [r["viewpoint"] for r in rows] == ["side_close", "behind"]
+    for r in rows:
+        assert r["profile"] == "smoke" and r["mi_unit"] == "nats" and int(r["n_samples"]) >= 100
+        assert np.isfinite(float(r["mi"])) and np.isfinite(float(r["return"]))
+    assert (figs / "fig1.png").stat().st_size > 10_000 and (figs / "fig1.pdf").exists()
+    run_dir = out / "fig1" / "smoke" / "runs" / "side_close_seed0"
+    assert (run_dir / "result.json").exists() and not (run_dir / "rollouts.npz").exists()
+    stamp = (run_dir / "result.json").stat().st_mtime_ns
+    capsys.readouterr()
+
+    # Second call: every run is skipped, nothing is recomputed, the CSV has no duplicate rows.
+    assert fig1.main(args) == 0
+    log = capsys.readouterr().out
+    assert log.count("done, skipped") == 2 and "DAgger" not in log
+    assert (run_dir / "result.json").stat().st_mtime_ns == stamp
+    assert len(_rows(out / "fig1.csv")) == 2
+
+    # A run directory holding another config is refused, not silently mixed.
+    cfg = json.loads((run_dir / "config.json").read_text())
+    cfg["profile"]["test_episodes"] = 99
+    (run_dir / "config.json").write_text(json.dumps(cfg))
+    assert fig1.main(args) == 2
+    assert "another config" in capsys.readouterr().err
+
+
+def test_dagger_resumes_after_last_round(tmp_path):
+    from reproduce.fig1_policy import SacActor, StudentConfig, train_student
+
+    teacher = SacActor(16)
+    vp = VIEWPOINTS[0]
+    cfg = StudentConfig(iterations=1, steps_per_iteration=20, grad_steps_per_iteration=2, batch_size=4,
+                        max_episode_steps=50)
+    logs: list[str] = []
+    train_student(cfg, teacher, vp, tmp_path, seed=0, log=logs.append)
+    assert json.loads((tmp_path / "dagger.json").read_text()) == {"rounds_done": 1}
+    logs.clear()
+    train_student(cfg.__class__(**{**cfg.__dict__, "iterations": 2}), teacher, vp, tmp_path, seed=0,
+                  log=logs.append)
+    assert any("resuming DAgger after round 1" in s for s in logs)
+    assert any("round 2/2" in s for s in logs) and not any("round 1/2" in s for s in logs)
+    with np.load(tmp_path / "dagger_data.npz") as z:
+        assert z["frames"].shape == (40, 3, 64, 64) and z["labels"].shape == (40, 6)
+
+
+def test_plot_from_csv_only(tmp_path):
+    rows = []
+    for i, v in enumerate(VIEWPOINTS):
+        for seed in range(2):
+            rows.append({"profile": "small", "viewpoint": v.name, "seed": seed, "return": 100 * (6 - i) + seed,
+                         "return_std": 5, "mi": 2.0 - 0.3 * i + 0.01 * seed, "mi_std": 0.05})
+    path = tmp_path / "fig1.csv"
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    png = fig1.plot(path, tmp_path / "figs", "small")
+    assert png.exists() and (tmp_path / "figs" / "fig1.pdf").exists()
+    assert fig1._spearman([1, 2, 3], [3, 2, 1]) == pytest.approx(-1.0)
+    with pytest.raises(ValueError, match="no rows of profile"):
+        fig1.plot(path, tmp_path / "figs", "paper")
+
+
+def test_cli_rejects_bad_arguments(tmp_path, capsys):
+    assert fig1.main(["--viewpoints", "nowhere", "--out", str(tmp_path)]) == 2
+    assert "unknown viewpoint" in capsys.readouterr().err
+    assert fig1.main(["--stage", "plot", "--out", str(tmp_path)]) == 2  # nothing finished yet
+    assert "no finished smoke runs" in capsys.readouterr().err
