@@ -87,6 +87,11 @@ class MineConfig:
     """'auto' picks CUDA when available, else CPU; or any torch device string."""
     standardize: bool = True
     """Standardise vector inputs with train-split mean and std."""
+    clip_std: float = 5.0
+    """Clip standardised vector features to +-clip_std (0 turns it off). A heavy tail (a joint
+    velocity spike while the walker falls, 9 std out) makes the MLP extrapolate to a huge T on
+    held-out pairs, and one such marginal pair swamps the log-mean-exp (a held-out estimate of
+    -3 nats was seen). A function of the inputs can only lower I, so the bound stays a bound."""
 
     def __post_init__(self) -> None:
         if self.steps < 1 or self.batch_size < 2:
@@ -99,6 +104,8 @@ class MineConfig:
             raise ValueError(f"MineConfig: ema_rate must be in (0, 1], got {self.ema_rate}")
         if not 0.0 <= self.eval_fraction < 1.0:
             raise ValueError(f"MineConfig: eval_fraction must be in [0, 1), got {self.eval_fraction}")
+        if self.clip_std < 0:
+            raise ValueError(f"MineConfig: clip_std must be >= 0 (0 = off), got {self.clip_std}")
         if self.lr <= 0 or self.eval_every < 1 or self.eval_permutations < 1:
             raise ValueError("MineConfig: lr, eval_every and eval_permutations must be positive")
 
@@ -171,7 +178,8 @@ def _check_side(a: np.ndarray, name: str) -> tuple[np.ndarray, str]:
             raise ValueError(f"{name}: images must be uint8 (N, C, H, W), got dtype {a.dtype}")
         n, c, h, w = a.shape
         if c not in (1, 2, 3, 4, 6, 9, 12) and w in (1, 3, 4):
-            raise ValueError(f"{name}: images look channel-last {a.shape}; pass (N, C, H, W), e.g. a.transpose(0, 3, 1, 2)")
+            raise ValueError(f"{name}: images look channel-last {a.shape}; pass (N, C, H, W), "
+                             "e.g. a.transpose(0, 3, 1, 2)")
         if min(h, w) < 36:
             raise ValueError(f"{name}: images must be at least 36x36 (the conv trunk's receptive field), got {h}x{w}")
         return a, "image"
@@ -349,7 +357,10 @@ def estimate_mi(
             return a
         mu, sd = a[tr].mean(0), a[tr].std(0)
         sd = np.where(sd > 1e-8, sd, 1.0)  # constant features stay constant
-        return ((a - mu) / sd).astype(np.float32)
+        z = (a - mu) / sd
+        if cfg.clip_std > 0:
+            z = np.clip(z, -cfg.clip_std, cfg.clip_std)
+        return z.astype(np.float32)
 
     if xk == "vector":
         xa = standardise(xa)

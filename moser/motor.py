@@ -27,13 +27,27 @@ class TanhNormalActor(nn.Module):
         self.raw_init_std = math.log(math.exp(cfg.init_std) - 1)
         self.min_std = cfg.min_std
 
-    def forward(self, feat: torch.Tensor, deterministic: bool = False) -> torch.Tensor:
+    def forward(self, feat: torch.Tensor, deterministic: bool = False, mode_samples: int = 100) -> torch.Tensor:
         mean, raw_std = self.net(feat).chunk(2, -1)
         mean = 5.0 * torch.tanh(mean / 5.0)
-        if deterministic:
-            return torch.tanh(mean)
         std = F.softplus(raw_std + self.raw_init_std) + self.min_std
+        if deterministic:
+            return self._mode(mean, std, mode_samples)
         return torch.tanh(mean + std * torch.randn_like(mean))
+
+    @staticmethod
+    def _mode(mean: torch.Tensor, std: torch.Tensor, n: int) -> torch.Tensor:
+        """The most likely of n samples under the tanh-transformed density (the release's mode).
+
+        tanh(mean) is not the mode once std is large: the density then piles up near +-1, where
+        a policy trained by sampling actually acts.
+        """
+        pre = mean + std * torch.randn(n, *mean.shape, device=mean.device, dtype=mean.dtype)
+        log_prob = (-0.5 * ((pre - mean) / std).pow(2) - std.log()).sum(-1)
+        log_prob = log_prob - (2 * (math.log(2) - pre - F.softplus(-2 * pre))).sum(-1)  # tanh Jacobian
+        best = log_prob.argmax(0)  # (batch,)
+        chosen = pre.gather(0, best.view(1, -1, 1).expand(1, *mean.shape)).squeeze(0)
+        return torch.tanh(chosen)
 
 
 def lambda_returns(reward: torch.Tensor, value: torch.Tensor, gamma: float, lam: float) -> torch.Tensor:

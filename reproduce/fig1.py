@@ -22,17 +22,17 @@ import json
 import os
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from reproduce.fig1_walker import VIEWPOINTS, VIEWPOINTS_BY_NAME, Viewpoint
+from reproduce.fig1_walker import VIEWPOINTS, VIEWPOINTS_BY_NAME
 
 Log = Callable[[str], None]
 
 CSV_FIELDS = [
     "profile", "viewpoint", "distance", "azimuth", "elevation", "trackbodyid", "seed",
-    "return", "return_std", "n_episodes", "mean_episode_length", "mi", "mi_std", "mi_train", "mi_unit",
+    "return", "return_std", "n_episodes", "mean_episode_length", "mi", "mi_std", "mi_train", "mi_unit", "mi_state",
     "n_samples", "mine_best_step", "teacher_return", "student_frames",
     "wall_s", "wall_dagger_s", "wall_rollout_s", "wall_mine_s", "device",
 ]
@@ -63,10 +63,18 @@ class Fig1Profile:
     """Cap on test episodes when topping up MINE's data."""
     fast_render: bool
     """Shadows and reflections off (~8x cheaper on CPU); the paper preset keeps the default look."""
+    mi_state: str = "proprio"
+    """S of I(O; S): 'proprio' = the 17-d proprioceptive state (qpos without rootx, qvel);
+    'states' = qpos + qvel (18-d). rootx shows only through the floor's checker phase, which
+    says nothing about control, yet MINE can match images to states by it."""
     seeds: int = 1
     """Default number of seeds (``--seeds`` overrides)."""
     description: str = ""
     """One line for ``--help`` and the docs."""
+
+    def __post_init__(self) -> None:
+        if self.mi_state not in ("proprio", "states"):
+            raise ValueError(f"mi_state must be 'proprio' or 'states', got {self.mi_state!r}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -91,7 +99,7 @@ def _profiles() -> dict[str, Fig1Profile]:
             teacher=SacConfig(),
             student=StudentConfig(),
             mine=MineConfig(steps=1500, batch_size=128, lr=3e-4, eval_every=100, weight_decay=1e-4),
-            test_episodes=5, mi_min_samples=3000, mi_max_episodes=30, fast_render=True,
+            test_episodes=5, mi_min_samples=8000, mi_max_episodes=60, fast_render=True,
             description="100k-step SAC teacher, 8k-frame DAgger students, 1.5k MINE steps: shows the trend on a CPU"),
         "paper": Fig1Profile(
             name="paper",
@@ -231,7 +239,7 @@ def run_one(run: Fig1Run, out: Path, *, keep_data: bool = False, log: Log = _log
         f"episodes; MINE on {len(roll['images'])} (image, state) pairs")
 
     t0 = time.perf_counter()
-    mres = estimate_mi(roll["images"], roll["states"], config=dataclasses.replace(prof.mine, seed=run.seed),
+    mres = estimate_mi(roll["images"], roll[prof.mi_state], config=dataclasses.replace(prof.mine, seed=run.seed),
                        progress=log if prof.mine.steps >= 500 else None)
     _add_timing(rd, "mine", time.perf_counter() - t0)
     tm = _timings(rd)
@@ -240,7 +248,8 @@ def run_one(run: Fig1Run, out: Path, *, keep_data: bool = False, log: Log = _log
         "elevation": vp.elevation, "trackbodyid": vp.trackbodyid, "seed": run.seed,
         "return": float(rets.mean()), "return_std": float(rets.std()), "n_episodes": int(len(rets)),
         "mean_episode_length": float(roll["lengths"].mean()), "mi": mres.mi, "mi_std": mres.mi_std,
-        "mi_train": mres.mi_train, "mi_unit": "nats", "n_samples": int(len(roll["images"])),
+        "mi_train": mres.mi_train, "mi_unit": "nats", "mi_state": prof.mi_state,
+        "n_samples": int(len(roll["images"])),
         "mine_best_step": mres.best_step, "teacher_return": float(np.mean(teacher_meta["eval_returns"])),
         "student_frames": prof.student.iterations * prof.student.steps_per_iteration,
         "wall_s": round(sum(tm.values()), 2), "wall_dagger_s": round(tm.get("dagger", 0.0), 2),

@@ -146,6 +146,7 @@ def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt, meta_path = run_dir / "teacher.pt", run_dir / "checkpoint.pt", run_dir / "teacher.json"
     dev = device_auto()
+    torch.manual_seed(cfg.seed)  # before any network is built: torch's default seed is random per process
     actor = SacActor(cfg.hidden).to(dev)
     if final.exists() and meta_path.exists():
         meta = json.loads(meta_path.read_text())
@@ -153,7 +154,6 @@ def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
             raise ValueError(f"{run_dir}: a teacher with another config is stored there; use another --out")
         actor.load_state_dict(torch.load(final, map_location=dev))
         return actor
-    torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     critic, critic_t = TwinQ(cfg.hidden).to(dev), TwinQ(cfg.hidden).to(dev)
     critic_t.load_state_dict(critic.state_dict())
@@ -301,8 +301,9 @@ def _random_shift(x: torch.Tensor, pad: int, gen: torch.Generator) -> torch.Tens
     oy = torch.randint(0, 2 * pad + 1, (b,), generator=gen)
     rows = (oy[:, None] + torch.arange(h)[None]).to(x.device)
     cols = (ox[:, None] + torch.arange(w)[None]).to(x.device)
-    return xp[torch.arange(b, device=x.device)[:, None, None, None], torch.arange(x.shape[1], device=x.device)[None, :, None, None],
-              rows[:, None, :, None], cols[:, None, None, :]]
+    bi = torch.arange(b, device=x.device)[:, None, None, None]
+    ci = torch.arange(x.shape[1], device=x.device)[None, :, None, None]
+    return xp[bi, ci, rows[:, None, :, None], cols[:, None, None, :]]
 
 
 class FrameStacker:
@@ -330,7 +331,9 @@ def _stack_index(episode_start: np.ndarray, k: int) -> np.ndarray:
 def train_student(cfg: StudentConfig, teacher: SacActor, viewpoint: Viewpoint, run_dir: Path, seed: int, *,
                   fast_render: bool = True, log: Log = print) -> StudentNet:
     """DAgger for one (viewpoint, seed); resumes after the last finished round."""
+    run_dir.mkdir(parents=True, exist_ok=True)
     dev = device_auto()
+    torch.manual_seed(seed * 7919)  # before the student is built: torch's default seed is random per process
     student = StudentNet(cfg.frame_stack).to(dev)
     opt = torch.optim.Adam(student.parameters(), lr=cfg.lr)
     state_path, ckpt, data_path = run_dir / "dagger.json", run_dir / "student.pt", run_dir / "dagger_data.npz"
@@ -404,23 +407,26 @@ def rollout_student(student: StudentNet, viewpoint: Viewpoint, *, episodes: int,
 
     Runs ``episodes`` episodes, then more (up to ``max_episodes``) until at least ``min_samples``
     (image, true state) pairs exist, so that MINE has data even when the student falls early.
-    Returns images (N, 3, H, W) uint8, states (N, 18), returns (E,) and lengths (E,).
+    Returns images (N, 3, H, W) uint8, states (N, 18: qpos + qvel), proprio (N, 17: the same
+    without rootx, i.e. the policy observation), returns (E,) and lengths (E,).
     """
-    imgs, states, rets, lens = [], [], [], []
+    imgs, states, proprio, rets, lens = [], [], [], [], []
     with WalkerCam(viewpoint, fast_render=fast_render, max_episode_steps=max_episode_steps) as env:
         ep = 0
         while ep < episodes or (len(imgs) < min_samples and ep < max_episodes):
             stacker = FrameStacker(frame_stack)
-            _, st, img = env.reset(seed=10**7 + seed * 1000 + ep)
+            obs, st, img = env.reset(seed=10**7 + seed * 1000 + ep)
             stack, total, n, done = stacker.reset(img), 0.0, 0, False
             while not done:
                 imgs.append(img)
                 states.append(st)
-                _, st, img, r, term, trunc = env.step(student.act(stack))
+                proprio.append(obs)
+                obs, st, img, r, term, trunc = env.step(student.act(stack))
                 stack = stacker.push(img)
                 total, n, done = total + r, n + 1, term or trunc
             rets.append(total)
             lens.append(n)
             ep += 1
-    return {"images": np.stack(imgs), "states": np.stack(states), "returns": np.asarray(rets, np.float64),
+    return {"images": np.stack(imgs), "states": np.stack(states), "proprio": np.stack(proprio),
+            "returns": np.asarray(rets, np.float64),
             "lengths": np.asarray(lens, np.int64)}

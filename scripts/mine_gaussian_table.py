@@ -81,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     print("| d | rho | true I (nats) | MINE (nats) | error |")
     print("|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['d']} | {r['rho']} | {r['true_mi']:.4f} | {r['mine_mi']:.4f} ± {r['mine_std']:.4f} | {r['abs_err']:+.4f} |")
+        print(f"| {r['d']} | {r['rho']} | {r['true_mi']:.4f} | {r['mine_mi']:.4f} ± {r['mine_std']:.4f} "
+              f"| {r['abs_err']:+.4f} |")
     print(f"\nwrote {out / 'mine_gaussian.csv'} and {out / 'bench' / 'mine_gaussian.json'} "
           f"({bench['total_wall_s']} s)")
     return 0

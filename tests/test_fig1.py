@@ -100,3 +100,20 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert "unknown viewpoint" in capsys.readouterr().err
     assert fig1.main(["--stage", "plot", "--out", str(tmp_path)]) == 2  # nothing finished yet
     assert "no finished smoke runs" in capsys.readouterr().err
+
+
+def test_student_is_deterministic_given_seed(tmp_path):
+    import torch
+
+    from reproduce.fig1_policy import SacActor, StudentConfig, train_student
+
+    torch.manual_seed(0)
+    teacher = SacActor(16)
+    cfg = StudentConfig(iterations=1, steps_per_iteration=10, grad_steps_per_iteration=2, batch_size=4,
+                        max_episode_steps=20)
+    nets = []
+    for k in range(2):
+        torch.manual_seed(1000 + k)  # a different global RNG state must not matter
+        nets.append(train_student(cfg, teacher, VIEWPOINTS[1], tmp_path / str(k), seed=3, log=lambda s: None))
+    for a, b in zip(nets[0].state_dict().values(), nets[1].state_dict().values()):
+        assert torch.equal(a, b)
