@@ -15,8 +15,11 @@ y_{pi(i)} for a random permutation pi inside the batch.
 * The reported estimate is the plain DV bound computed with logsumexp on held-out pairs: the
   network with the best bound on a validation split is chosen, and the bound is then reported
   on a separate test split, so neither the fit nor the model selection inflate it.
-* Vectors are standardised (train-split mean and std). Images (uint8, N x C x H x W) go through
-  a conv trunk whose features are concatenated with y and fed to an MLP; vectors use an MLP.
+* Vectors are standardised (train-split mean and std, clipped at 5 std). Images (uint8,
+  N x C x H x W) go through a conv trunk whose features are concatenated with y and fed to an
+  MLP; vectors use an MLP.
+* ``t_bound`` (off by default, 5 for the image fits of Fig. 1) soft-caps T; it keeps a few
+  held-out pairs with runaway T from wrecking the held-out bound on image data.
 
 Library: ``estimate_mi(x, y, steps=..., batch_size=..., lr=..., seed=..., device=...)``.
 CLI: ``reproduce mine X.npy Y.npy`` or ``reproduce mine data.npz --x-key obs --y-key state``.
@@ -79,6 +82,10 @@ class MineConfig:
     """Weight of (log E_Q[e^T])^2 added to the DV losses. DV ignores a constant shift of T, and
     the moving average's lag lets that shift oscillate and run away at high MI; the penalty pins
     the shift (as in ReMINE, Choi & Lee 2020) and leaves the bound's optimum where it was."""
+    t_bound: float = 0.0
+    """Soft cap T = b tanh(T_raw / b) on the statistics network (0 = off). Any T gives a valid DV
+    bound, and a cap stops a few held-out marginal pairs with runaway T from swamping the
+    log-mean-exp; it limits the estimate to below 2b nats."""
     grad_clip: float = 10.0
     """Gradient-norm clip; 0 turns it off."""
     seed: int = 0
@@ -254,16 +261,20 @@ class ConvTrunk(nn.Module):
 class StatisticsNetwork(nn.Module):
     """T(x, y) = MLP([trunk(x), y]). The trunk runs once per x; pairs reuse its features."""
 
-    def __init__(self, trunk: nn.Module, d_y: int, hidden: int, depth: int) -> None:
+    def __init__(self, trunk: nn.Module, d_y: int, hidden: int, depth: int, bound: float = 0.0) -> None:
         super().__init__()
         self.trunk = trunk
         self.head = _mlp(trunk.out_dim + d_y, hidden, depth, 1)
+        self.bound = bound
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         return self.trunk(x)
 
     def score(self, fx: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        return self.head(torch.cat([fx, y], dim=1)).squeeze(1)
+        t = self.head(torch.cat([fx, y], dim=1)).squeeze(1)
+        if self.bound > 0:  # soft cap: T in (-bound, bound)
+            t = self.bound * torch.tanh(t / self.bound)
+        return t
 
 
 def build_statistics_network(x_shape: tuple[int, ...], x_kind: str, d_y: int, cfg: MineConfig) -> StatisticsNetwork:
@@ -272,7 +283,7 @@ def build_statistics_network(x_shape: tuple[int, ...], x_kind: str, d_y: int, cf
         trunk: nn.Module = ConvTrunk(tuple(x_shape), cfg.conv_channels, cfg.hidden)  # type: ignore[arg-type]
     else:
         trunk = VectorTrunk(int(x_shape[0]))
-    return StatisticsNetwork(trunk, d_y, cfg.hidden, cfg.depth)
+    return StatisticsNetwork(trunk, d_y, cfg.hidden, cfg.depth, cfg.t_bound)
 
 
 # ----------------------------------------------------------------------------- bounds
@@ -408,6 +419,8 @@ def estimate_mi(
         if sched is not None:
             sched.step()
         dv = float(tj.detach().mean() - lse.detach())
+        if not math.isfinite(dv):
+            raise FloatingPointError(f"MINE diverged at step {step} (DV={dv}); lower lr or set t_bound")
         train_dv_avg = dv if math.isnan(train_dv_avg) else 0.95 * train_dv_avg + 0.05 * dv
         if step % cfg.eval_every == 0 or step == cfg.steps:
             j, m = _scores(net, xt[va], yt[va], cfg.eval_permutations, gen)
@@ -417,14 +430,12 @@ def estimate_mi(
                 best = (val, step, {k: v.detach().clone() for k, v in net.state_dict().items()})
             if progress is not None:
                 progress(f"  mine step {step}/{cfg.steps}: train DV {train_dv_avg:.4f}, val DV {val:.4f} nats")
-            if not math.isfinite(dv):
-                raise FloatingPointError(f"MINE diverged at step {step} (DV={dv}); lower lr")
 
     net.load_state_dict(best[2])
     j, m = _scores(net, xt[te], yt[te], cfg.eval_permutations, gen)
     mi = _dv_np(j, m)
     boot = []
-    for _ in range(cfg.bootstrap):  # resample pairs; marginal scores resampled in blocks of pairs
+    for _ in range(cfg.bootstrap):  # resample joint and marginal scores independently
         ij = rng.integers(0, len(j), len(j))
         im = rng.integers(0, len(m), len(m))
         boot.append(_dv_np(j[ij], m[im]))
@@ -481,6 +492,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--batch-size", type=int, default=d.batch_size)
     p.add_argument("--lr", type=float, default=d.lr)
     p.add_argument("--loss", choices=LOSSES, default=d.loss)
+    p.add_argument("--t-bound", type=float, default=d.t_bound,
+                   help="soft cap on T (0 = off); 5 steadies image fits, and caps the estimate below 2x it")
+    p.add_argument("--clip-std", type=float, default=d.clip_std, help="clip standardised vectors (0 = off)")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device)
     p.add_argument("--json", help="also write the full result (with history) to this JSON file")
@@ -489,7 +503,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         x, y = _load(a.files, a.x_key, a.y_key)
         res = estimate_mi(x, y, steps=a.steps, batch_size=a.batch_size, lr=a.lr, loss=a.loss, seed=a.seed,
-                          device=a.device, progress=None if a.quiet else (lambda s: print(s, flush=True)))
+                          device=a.device, t_bound=a.t_bound, clip_std=a.clip_std, progress=None if a.quiet else (lambda s: print(s, flush=True)))
     except (ValueError, OSError) as e:
         print(f"reproduce mine: error: {e}", file=sys.stderr)
         return 2

@@ -91,14 +91,15 @@ def _profiles() -> dict[str, Fig1Profile]:
                               eval_episodes=1),
             student=StudentConfig(iterations=2, steps_per_iteration=60, grad_steps_per_iteration=10, batch_size=16,
                                   max_episode_steps=100),
-            mine=MineConfig(steps=40, batch_size=32, lr=3e-4, eval_every=20, bootstrap=50, eval_permutations=4),
+            mine=MineConfig(steps=40, batch_size=32, lr=3e-4, eval_every=20, bootstrap=50, eval_permutations=4,
+                            t_bound=5.0),
             test_episodes=1, mi_min_samples=100, mi_max_episodes=5, fast_render=True,
             description="every stage end to end in about a minute on a CPU; nothing is expected to learn"),
         "small": Fig1Profile(
             name="small",
             teacher=SacConfig(),
             student=StudentConfig(),
-            mine=MineConfig(steps=1500, batch_size=128, lr=3e-4, eval_every=100, weight_decay=1e-4),
+            mine=MineConfig(steps=1500, batch_size=128, lr=3e-4, eval_every=100, weight_decay=1e-4, t_bound=5.0),
             test_episodes=5, mi_min_samples=8000, mi_max_episodes=60, fast_render=True,
             description="100k-step SAC teacher, 8k-frame DAgger students, 1.5k MINE steps: shows the trend on a CPU"),
         "paper": Fig1Profile(
@@ -107,7 +108,7 @@ def _profiles() -> dict[str, Fig1Profile]:
                               checkpoint_every=50_000, eval_episodes=10),
             student=StudentConfig(iterations=20, steps_per_iteration=10_000, grad_steps_per_iteration=5_000,
                                   batch_size=256),
-            mine=MineConfig(steps=20_000, batch_size=256, lr=2e-4, eval_every=500, weight_decay=1e-4),
+            mine=MineConfig(steps=20_000, batch_size=256, lr=2e-4, eval_every=500, weight_decay=1e-4, t_bound=5.0),
             test_episodes=20, mi_min_samples=20_000, mi_max_episodes=40, fast_render=False,
             description="1M-step teacher, 200k-frame DAgger students, 20 test trajectories of up to 1000 steps (GPU)"),
     }
@@ -268,13 +269,22 @@ def run_one(run: Fig1Run, out: Path, *, keep_data: bool = False, log: Log = _log
 
 # ----------------------------------------------------------------------------- results
 def collect(out: Path) -> list[dict[str, Any]]:
-    """Every finished run under <out>/fig1/*/runs/, sorted; rewrites <out>/fig1.csv atomically."""
-    rows = []
-    for p in sorted(Path(out).glob("fig1/*/runs/*/result.json")):
-        rows.append(json.loads(p.read_text()))
-    order = {v.name: i for i, v in enumerate(VIEWPOINTS)}
-    rows.sort(key=lambda r: (r["profile"], order.get(r["viewpoint"], 99), r["seed"]))
+    """Rewrite <out>/fig1.csv atomically from every <out>/fig1/*/runs/*/result.json.
+
+    Rows already in the CSV whose run directory is gone (e.g. a CSV copied without its runs) are
+    kept; a run's result.json replaces its old row, so a rerun never duplicates one.
+    """
     path = Path(out) / "fig1.csv"
+    key = lambda r: (str(r["profile"]), str(r["viewpoint"]), int(r["seed"]))  # noqa: E731
+    merged: dict[tuple[str, str, int], dict[str, Any]] = {}
+    if path.exists():
+        with path.open(newline="") as f:
+            merged = {key(r): r for r in csv.DictReader(f)}
+    for p in sorted(Path(out).glob("fig1/*/runs/*/result.json")):
+        r = json.loads(p.read_text())
+        merged[key(r)] = r
+    order = {v.name: i for i, v in enumerate(VIEWPOINTS)}
+    rows = sorted(merged.values(), key=lambda r: (r["profile"], order.get(r["viewpoint"], 99), int(r["seed"])))
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as f:
@@ -399,17 +409,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads (1 is faster on a busy machine)")
     a = p.parse_args(argv)
     out = Path(a.out)
-    try:
-        prof = get_profile(a.profile)
-        seeds = a.seeds if a.seeds is not None else prof.seeds
-        if seeds < 1:
-            raise ValueError("--seeds must be >= 1")
-        runs = plan(a.profile, seeds, a.viewpoints.split(",") if a.viewpoints else None)
-    except ValueError as e:
-        print(f"reproduce fig1: error: {e}", file=sys.stderr)
-        return 2
     t_all = time.perf_counter()
-    if a.stage != "plot":
+    if a.stage != "plot":  # the plot stage reads the CSV only: no torch, no mujoco
+        try:
+            prof = get_profile(a.profile)
+            seeds = a.seeds if a.seeds is not None else prof.seeds
+            if seeds < 1:
+                raise ValueError("--seeds must be >= 1")
+            runs = plan(a.profile, seeds, a.viewpoints.split(",") if a.viewpoints else None)
+        except ValueError as e:
+            print(f"reproduce fig1: error: {e}", file=sys.stderr)
+            return 2
         if a.threads:
             import torch
 
@@ -427,8 +437,15 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             print(f"reproduce fig1: error: {e}", file=sys.stderr)
             return 2
-    rows = collect(out)
-    _log(f"fig1: {len(rows)} finished runs in {out / 'fig1.csv'}")
+    if a.stage == "plot":
+        if not (out / "fig1.csv").exists():
+            print(f"reproduce fig1: error: no {out / 'fig1.csv'}; run the sweep first", file=sys.stderr)
+            return 2
+        with (out / "fig1.csv").open(newline="") as f:
+            rows = list(csv.DictReader(f))
+    else:
+        rows = collect(out)
+        _log(f"fig1: {len(rows)} finished runs in {out / 'fig1.csv'}")
     if a.stage in ("all", "plot"):
         if not any(r["profile"] == a.profile for r in rows):
             print(f"reproduce fig1: error: no finished {a.profile} runs under {out}", file=sys.stderr)

@@ -17,11 +17,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported; a user's value wins
+import numpy as np
 
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+# Before mujoco is imported (lazily, in WalkerCam, so that plotting needs neither mujoco nor
+# gymnasium); a value the user set wins.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 ENV_ID = "Walker2d-v5"
 STATE_DIM = 17  # the policy observation of Walker2d-v5 (qpos without rootx, and qvel)
@@ -73,11 +73,14 @@ class WalkerCam:
 
     def __init__(self, viewpoint: Viewpoint | None = None, *, size: int = 64, fast_render: bool = True,
                  max_episode_steps: int = 1000) -> None:
+        import gymnasium as gym
+        import mujoco
+
         self.env = gym.make(ENV_ID, max_episode_steps=max_episode_steps)
         self.model = self.env.unwrapped.model
         self.data = self.env.unwrapped.data
         self.viewpoint = viewpoint
-        self.renderer: mujoco.Renderer | None = None
+        self.renderer: "mujoco.Renderer | None" = None
         if viewpoint is not None:
             self.renderer = mujoco.Renderer(self.model, size, size)
             if fast_render:  # ~8x cheaper on CPU (llvmpipe); see docs/fig1.md

@@ -20,13 +20,16 @@ import numpy as np
 import torch
 
 
+DEFAULT_THREADS = torch.get_num_threads()
+
+
 def bench_preset(preset: str, task: str, updates: int, steps: int, threads: int) -> dict:
     from moser.agent import MoserAgent
     from moser.config import make_config
     from moser.envs import make_env
 
     cfg = make_config(preset, task=task)
-    torch.set_num_threads(threads or cfg.threads or torch.get_num_threads())
+    torch.set_num_threads(threads or cfg.threads or DEFAULT_THREADS)
     torch.manual_seed(0)
     rng = np.random.default_rng(0)
     env = make_env(task, "active", seed=0, render_quality=cfg.render_quality)

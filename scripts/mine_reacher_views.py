@@ -72,8 +72,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="results")
     a = p.parse_args(argv)
 
+    # The image settings of reproduce fig1's small preset (bounded critic: see docs/fig1.md).
     cfg = MineConfig(steps=a.steps, batch_size=a.batch_size, lr=a.lr, eval_every=100, weight_decay=1e-4,
-                     device=a.device)
+                     t_bound=5.0, device=a.device)
     rows = []
     for seed in a.seeds:
         for view, pose in VIEWS.items():

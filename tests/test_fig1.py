@@ -99,7 +99,26 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert fig1.main(["--viewpoints", "nowhere", "--out", str(tmp_path)]) == 2
     assert "unknown viewpoint" in capsys.readouterr().err
     assert fig1.main(["--stage", "plot", "--out", str(tmp_path)]) == 2  # nothing finished yet
-    assert "no finished smoke runs" in capsys.readouterr().err
+    assert "run the sweep first" in capsys.readouterr().err
+
+
+def test_plot_stage_needs_neither_torch_nor_mujoco_and_keeps_the_csv(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "fig1.csv").write_text(
+        ",".join(fig1.CSV_FIELDS) + "\n"
+        + "\n".join(f"small,{v.name},{v.distance},{v.azimuth},{v.elevation},1,0,{100 * i},10,5,300,{2 - 0.2 * i},"
+                    f"0.1,2,nats,proprio,8000,1000,700,8000,100,50,20,30,cpu" for i, v in enumerate(VIEWPOINTS)) + "\n")
+    code = ("import sys; from reproduce import fig1; "
+            f"rc = fig1.main(['--stage', 'plot', '--profile', 'small', '--out', r'{tmp_path}', "
+            f"'--figures', r'{tmp_path / 'figs'}']); "
+            "assert rc == 0, rc; "
+            "bad = [m for m in ('torch', 'mujoco', 'gymnasium') if m in sys.modules]; assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert (tmp_path / "figs" / "fig1.png").exists()
+    # A sweep into a folder whose runs are gone keeps the CSV's rows.
+    assert len(fig1.collect(tmp_path)) == 6
 
 
 def test_student_is_deterministic_given_seed(tmp_path):

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from moser.mine import MineConfig, MineResult, estimate_mi, gaussian_mi, gaussian_pairs, main
+from moser.mine import (MineConfig, MineResult, build_statistics_network, estimate_mi, gaussian_mi, gaussian_pairs,
+                        main)
 
 FAST = dict(steps=600, batch_size=256, lr=1e-3, eval_every=50)
 
@@ -105,6 +106,7 @@ def test_bad_input_is_a_clear_value_error(x, y, match):
 @pytest.mark.parametrize("kw,match", [
     (dict(loss="nwj"), "loss must be one of"), (dict(ema_rate=0.0), "ema_rate"),
     (dict(eval_fraction=1.0), "eval_fraction"), (dict(steps=0), "steps"), (dict(lr_schedule="step"), "lr_schedule"),
+    (dict(clip_std=-1.0), "clip_std"),
 ])
 def test_bad_config_is_a_clear_value_error(kw, match):
     x, y, _ = gaussian_pairs(100, 1, 0.5)
@@ -142,3 +144,14 @@ def test_cli_npy_and_npz(tmp_path, capsys):
     np.save(tmp_path / "short.npy", y[:100])
     assert main([str(tmp_path / "x.npy"), str(tmp_path / "short.npy"), *args]) == 2
     assert "x has 500 samples, y has 100" in capsys.readouterr().err
+
+
+def test_bounded_critic_caps_scores():
+    net = build_statistics_network((4,), "vector", 3, MineConfig(t_bound=2.0))
+    for p in net.parameters():
+        torch.nn.init.normal_(p, std=3.0)  # make raw scores huge
+    t = net.score(net.features(100 * torch.randn(256, 4)), 100 * torch.randn(256, 3))
+    assert t.abs().max() <= 2.0 and t.abs().max() > 1.0  # tanh saturates to exactly 2 in fp32
+    x, y, true = gaussian_pairs(2000, 1, 0.8, seed=0)
+    r = estimate_mi(x, y, steps=300, batch_size=128, eval_every=50, t_bound=5.0, seed=0)
+    assert abs(r.mi - true) < 0.1
