@@ -497,9 +497,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--clip-std", type=float, default=d.clip_std, help="clip standardised vectors (0 = off)")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device)
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (0 = torch's default; 1 is "
+                   "much faster for these small networks on a busy machine)")
     p.add_argument("--json", help="also write the full result (with history) to this JSON file")
     p.add_argument("--quiet", action="store_true", help="no per-evaluation progress lines")
     a = p.parse_args(argv)
+    if a.threads > 0:
+        torch.set_num_threads(a.threads)
     try:
         x, y = _load(a.files, a.x_key, a.y_key)
         res = estimate_mi(x, y, steps=a.steps, batch_size=a.batch_size, lr=a.lr, loss=a.loss, seed=a.seed,

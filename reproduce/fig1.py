@@ -406,7 +406,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stage", default="all", choices=("all", "teacher", "runs", "plot"),
                    help="teacher: only the cached teacher; runs: no figure; plot: figure from the CSV only")
     p.add_argument("--keep-data", action="store_true", help="keep DAgger frames and test rollouts (.npz)")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads (1 is faster on a busy machine)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch CPU threads (0 = torch's default). 1 by default: the software renderer "
+                        "runs its own threads, and 2 torch threads made smoke 7x slower on a busy 2-core box")
     a = p.parse_args(argv)
     out = Path(a.out)
     t_all = time.perf_counter()
@@ -420,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as e:
             print(f"reproduce fig1: error: {e}", file=sys.stderr)
             return 2
-        if a.threads:
+        if a.threads > 0:
             import torch
 
             torch.set_num_threads(a.threads)

@@ -11,6 +11,15 @@ from reproduce import fig1
 from reproduce.fig1_walker import VIEWPOINTS
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    import torch
+
+    n = torch.get_num_threads()  # fig1.main sets 1 thread (its default); restore it for other modules
+    yield
+    torch.set_num_threads(n)
+
+
 def _rows(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))

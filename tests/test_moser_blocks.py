@@ -76,5 +76,7 @@ def test_seed_and_eval_modes_do_not_learn_the_camera():
     agent.begin_episode(obs, training=False)
     a1 = agent.act(obs, True, "eval")
     a2 = agent.act(obs, True, "eval")
-    assert np.array_equal(a1, a2) and np.any(a1[2:] != 0)  # deterministic, and the camera moves
+    # The sensory action is deterministic in evaluation (tanh of the mean) and moves the camera;
+    # the motor action is the most likely of 100 samples, so it is not compared.
+    assert np.array_equal(a1[2:], a2[2:]) and np.any(a1[2:] != 0)
     assert agent.sensory.replay.size == 0
