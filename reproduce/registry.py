@@ -78,7 +78,7 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {
     "smoke": ExperimentSpec(
         name="smoke", figure="(harness check)", entry="reproduce.smoke:main",
         description="one smoke MOSER run and a figure of its return and camera path",
-        outputs=("results/smoke/", "paper_figures/smoke_moser.png")),
+        outputs=("runs/smoke/", "paper_figures/smoke_moser_walker_walk.png")),
 }
 
 

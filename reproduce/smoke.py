@@ -1,6 +1,6 @@
 """`reproduce smoke`: one smoke MOSER run, then a figure of its return and camera path.
 
-The run directory is results/smoke/moser_<task>_seed<k>; rerunning resumes or, once finished,
+The run directory is runs/smoke/moser_<task>_seed<k> (not committed); rerunning resumes or, once finished,
 only redraws the figure.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task", default="walker_walk")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--preset", default="smoke", help="smoke (default), small or paper")
-    parser.add_argument("--out", default="results/smoke", help="folder for the run directory")
+    parser.add_argument("--out", default="runs/smoke", help="folder for the run directory")
     parser.add_argument("--figure", default=None, help="default paper_figures/<preset>_moser_<task>.png")
     args = parser.parse_args(argv)
     from moser.config import ConfigError, make_config
