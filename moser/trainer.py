@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from moser.config import RESUMABLE_CHANGES, MoserConfig, config_diff, to_dict
-from moser.rundir import CsvLog, atomic_torch_save, atomic_write_bytes, atomic_write_json, environment_info, trim_csv
+from moser.rundir import CsvLog, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info, read_csv, trim_csv
 
 TRAIN_COLUMNS = [
     "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
@@ -154,13 +154,13 @@ class Trainer:
         if (self.run_dir / "DONE").exists() and c.env_steps >= cfg.total_env_steps:
             self._log(f"[done] {self.run_dir} already finished at env step {c.env_steps:,}")
             return self.last_eval()
-        start_wall, start_steps = time.time() - c.wall_s, c.env_steps
+        start_wall = time.time() - c.wall_s
         try:
             if c.evals == 0:
                 self._evaluate(start_wall)  # the untrained agent, at step 0
                 self._checkpoint()
             while c.env_steps < cfg.total_env_steps:
-                self._train_episode(start_wall, start_steps)
+                self._train_episode(start_wall)
                 # Evaluation and checkpoint happen at the same episode boundary, so a resumed run
                 # never repeats or skips an evaluation.
                 evaluated = c.env_steps >= c.next_eval or c.env_steps >= cfg.total_env_steps
@@ -179,7 +179,7 @@ class Trainer:
         (self.run_dir / "DONE").write_text(f"{c.env_steps}\n")
         return self.last_eval()
 
-    def _train_episode(self, start_wall: float, start_steps: int) -> None:
+    def _train_episode(self, start_wall: float) -> None:
         cfg, c, env, agent = self.cfg, self.counters, self.env, self.agent
         obs, info = env.reset(seed=_episode_seed(cfg.seed, c.episodes))
         agent.begin_episode(obs, training=True)
@@ -257,9 +257,9 @@ class Trainer:
 
     def _write_camera_path(self, path: list, step: int) -> None:
         """camera_path.csv: the latest evaluation's first-episode camera path (for Fig. 6-style plots)."""
-        lines = ["eval_step,t,camera_d,camera_az,camera_el"]
-        lines += [f"{step},{t},{p[0]:.6g},{p[1]:.6g},{p[2]:.6g}" for t, p in enumerate(path)]
-        atomic_write_bytes(self.run_dir / "camera_path.csv", ("\n".join(lines) + "\n").encode())
+        rows = [{"eval_step": step, "t": t, "camera_d": f"{p[0]:.6g}", "camera_az": f"{p[1]:.6g}", "camera_el": f"{p[2]:.6g}"}
+                for t, p in enumerate(path)]
+        atomic_write_csv(self.run_dir / "camera_path.csv", ["eval_step", "t", "camera_d", "camera_az", "camera_el"], rows)
 
     def _video_frame(self, obs: dict) -> np.ndarray:
         agent_view = obs["pixels"][:3]
@@ -275,8 +275,6 @@ class Trainer:
         imageio.mimsave(out / f"eval_{step:09d}.gif", big, duration=0.04)
 
     def last_eval(self) -> dict[str, Any]:
-        from moser.rundir import read_csv
-
         rows = read_csv(self.run_dir / "eval.csv") if (self.run_dir / "eval.csv").exists() else []
         return rows[-1] if rows else {}
 

@@ -26,6 +26,7 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from moser.rundir import atomic_torch_save, atomic_write_json
+from moser.trainer import resolve_device
 from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
 
 Log = Callable[[str], None]
@@ -35,11 +36,6 @@ def _atomic_savez(path: Path, **arrays: np.ndarray) -> None:
     tmp = path.with_name(path.name + ".tmp.npz")
     np.savez(tmp, **arrays)
     os.replace(tmp, path)
-
-
-def device_auto() -> torch.device:
-    """CUDA when present, else CPU."""
-    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
 # ============================================================================ teacher: SAC
@@ -145,7 +141,7 @@ def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
     """Train (or resume, or load when finished) the SAC teacher in ``run_dir``."""
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt, meta_path = run_dir / "teacher.pt", run_dir / "checkpoint.pt", run_dir / "teacher.json"
-    dev = device_auto()
+    dev = resolve_device("auto")
     torch.manual_seed(cfg.seed)  # before any network is built: torch's default seed is random per process
     actor = SacActor(cfg.hidden).to(dev)
     if final.exists() and meta_path.exists():
@@ -332,7 +328,7 @@ def train_student(cfg: StudentConfig, teacher: SacActor, viewpoint: Viewpoint, r
                   fast_render: bool = True, log: Log = print) -> StudentNet:
     """DAgger for one (viewpoint, seed); resumes after the last finished round."""
     run_dir.mkdir(parents=True, exist_ok=True)
-    dev = device_auto()
+    dev = resolve_device("auto")
     torch.manual_seed(seed * 7919)  # before the student is built: torch's default seed is random per process
     student = StudentNet(cfg.frame_stack).to(dev)
     opt = torch.optim.Adam(student.parameters(), lr=cfg.lr)

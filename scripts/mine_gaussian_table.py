@@ -13,7 +13,6 @@ Writes results/mine_gaussian.csv (one row per case) and results/bench/mine_gauss
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
@@ -23,6 +22,7 @@ from pathlib import Path
 
 import torch
 
+from moser.rundir import atomic_write_csv
 from moser.mine import MineConfig, estimate_mi, gaussian_pairs
 
 FIELDS = ["d", "rho", "true_mi", "mine_mi", "mine_std", "abs_err", "rel_err", "mi_train",
@@ -60,12 +60,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({r.wall_s:5.1f} s)", flush=True)
     out = Path(a.out)
     (out / "bench").mkdir(parents=True, exist_ok=True)
-    tmp = out / "mine_gaussian.csv.tmp"
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, out / "mine_gaussian.csv")
+    atomic_write_csv(out / "mine_gaussian.csv", FIELDS, rows)
     bench = {
         "what": "MINE (held-out DV, bias-corrected gradient) on correlated Gaussians",
         "config": cfg.__dict__ | {"n_pairs": a.n},

@@ -14,7 +14,6 @@ Prints a table and writes results/mine_reacher_views.csv (plus results/bench/min
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import sys
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from moser.envs import make_env
+from moser.rundir import atomic_write_csv
 from moser.mine import MineConfig, estimate_mi
 
 VIEWS = {
@@ -93,12 +93,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"(train {r.mi_train:.3f}; {r.wall_s:.0f} s)", flush=True)
     out = Path(a.out)
     (out / "bench").mkdir(parents=True, exist_ok=True)
-    tmp = out / "mine_reacher_views.csv.tmp"
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, out / "mine_reacher_views.csv")
+    atomic_write_csv(out / "mine_reacher_views.csv", FIELDS, rows)
     tmp = out / "bench" / "mine_reacher_views.json.tmp"
     tmp.write_text(json.dumps({"config": cfg.__dict__, "samples": a.samples, "episode_steps": a.episode_steps,
                                "rows": rows}, indent=1))
