@@ -39,22 +39,35 @@ class MoserAgent:
         self._state = None
         self._block: SensoryBlock | None = None
         self._held = np.zeros(3, np.float32)
+        self._view_condition = np.zeros(3, np.float32)
+        # Evaluation draws its posterior and motor-mode samples from its own generator, so the
+        # training stream never depends on how (or how often) the agent was evaluated.
+        self._eval_generator = torch.Generator(device=device)
 
     # ----- acting -----------------------------------------------------------------------------
     def _condition(self, obs: dict) -> np.ndarray:
-        """The decoder's view condition for a frame: the sensory action in effect, or the pose."""
+        """The decoder's view condition for a frame: the view change in effect, or the pose.
+
+        The view change is the sensory action as the env applied it (info['sensor_delta'], in
+        action units): the chosen a^s, except after an out-of-bounds reset or clip, where the
+        rendered view came from another change than the one asked for.
+        """
         if self.cfg.model.condition == "pose":
             return np.asarray(obs["camera"], np.float32)
-        return self._held.copy()
+        return self._view_condition.copy()
+
+    def begin_evaluation(self, seed: int) -> None:
+        """Seed the evaluation generator (the trainer calls this before each evaluation episode)."""
+        self._eval_generator.manual_seed(int(seed))
 
     @torch.no_grad()
-    def _filter(self, obs: dict, motor_action: np.ndarray, is_first: bool):
+    def _filter(self, obs: dict, motor_action: np.ndarray, is_first: bool, training: bool):
         pixels = torch.as_tensor(obs["pixels"], device=self.device).unsqueeze(0)
         embed = self.wm.encoder(pixels)
         action = torch.as_tensor(motor_action, device=self.device, dtype=torch.float32).unsqueeze(0)
         first = torch.tensor([float(is_first)], device=self.device)
         state = self._state if self._state is not None else self.wm.rssm.initial(1, self.device)
-        post, prior = self.wm.rssm.obs_step(state, action, embed, first)
+        post, prior = self.wm.rssm.obs_step(state, action, embed, first, generator=None if training else self._eval_generator)
         self._state = post
         return post, prior, pixels
 
@@ -62,7 +75,8 @@ class MoserAgent:
         """Reset the latent filter on the first frame (camera at the start pose, a^s = 0)."""
         self._state, self._block = None, None
         self._held = np.zeros(3, np.float32)
-        self._filter(obs, np.zeros(self.motor_dim, np.float32), True)
+        self._view_condition = np.zeros(3, np.float32)
+        self._filter(obs, np.zeros(self.motor_dim, np.float32), True, training)
         if training:
             self.replay.add(obs["pixels"], np.zeros(self.motor_dim, np.float32), 0.0, True, self._condition(obs), obs["camera"])
 
@@ -73,7 +87,7 @@ class MoserAgent:
             motor = self.rng.uniform(-1, 1, self.motor_dim).astype(np.float32)
         else:
             feat = self.wm.rssm.feat(self._state)
-            motor = self.motor.actor(feat, deterministic=(mode == "eval")).squeeze(0)
+            motor = self.motor.actor(feat, deterministic=(mode == "eval"), generator=self._eval_generator).squeeze(0)
             if mode == "train":
                 motor = (motor + self.cfg.motor.explore_noise * torch.randn_like(motor)).clamp(-1, 1)
             motor = motor.cpu().numpy().astype(np.float32)
@@ -90,9 +104,11 @@ class MoserAgent:
     def observe(self, obs: dict, action: np.ndarray, reward: float, info: dict, training: bool) -> None:
         """Filter the new frame; in training, store it and add it to the open sensory block."""
         motor = action[: self.motor_dim]
-        post, prior, pixels = self._filter(obs, motor, False)
+        post, prior, pixels = self._filter(obs, motor, False, training)
         if not training:
             return
+        if info.get("sensor_applied"):
+            self._view_condition = np.asarray(info.get("sensor_delta", action[self.motor_dim:]), np.float32)
         condition = self._condition(obs)
         self.replay.add(obs["pixels"], motor, reward, False, condition, obs["camera"])
         block = self._block
@@ -133,6 +149,8 @@ class MoserAgent:
     def train(self, updates: int) -> dict[str, float]:
         """`updates` steps of world model, then motor actor and critic, each on a fresh batch."""
         sums: dict[str, float] = defaultdict(float)
+        if self._block is not None:
+            self._block.settle(self.wm, self.cfg.intrinsic)  # score its frames with the model that filtered them
         for _ in range(updates):
             batch = self.replay.sample(self.cfg.batch, self.cfg.seq_len, self.rng, self.device)
             scalars, post = self.wm.train_step(batch)

@@ -1,9 +1,13 @@
 """The three intrinsic rewards of the sensory policy (§4.2, Eq. 4-6).
 
-They are computed once per sensory block: the k frames rendered under one sensory action a^s
-(the frames returned by the step that applied a^s and the k-1 steps after it), so every frame
-is paired with the view that produced it. The release pairs the block's first frame with the
+They are computed per sensory block: the k frames rendered under one sensory action a^s (the
+frames returned by the step that applied a^s and the k-1 steps after it), so every frame is
+paired with the view that produced it. The release pairs the block's first frame with the
 previous view (moser-release-facts §4); we do not.
+
+Every frame is scored by the model that filtered it: a block still open when the world model is
+about to train is settled first (its frames so far are scored and only their sums kept), so NFP
+and FRM never judge a frame's stored features with a decoder or reward head trained after them.
 """
 from __future__ import annotations
 
@@ -55,6 +59,10 @@ class SensoryBlock:
     conditions: list[torch.Tensor] = field(default_factory=list)
     pixels: list[torch.Tensor] = field(default_factory=list)
     env_reward: float = 0.0
+    scored_sums: dict[str, float] = field(default_factory=dict)
+    """Sums over the frames already scored (by `settle`) of each raw term."""
+    scored: int = 0
+    """How many frames `scored_sums` covers; their tensors have been dropped."""
 
     def add_frame(self, post_logits, prior_logits, feat, condition, pixels, reward: float) -> None:
         """Record one frame rendered under this block's view."""
@@ -66,28 +74,54 @@ class SensoryBlock:
         self.env_reward += reward
 
     def __len__(self) -> int:
-        return len(self.feats)
+        return self.scored + len(self.feats)
+
+    @torch.no_grad()
+    def pending_sums(self, world_model, cfg: IntrinsicConfig) -> dict[str, float]:
+        """Sums over the not yet scored frames of each raw term, under the current model.
+
+        A term whose weight is 0 is not computed (the ablations).
+        """
+        n = len(self.feats)
+        sums: dict[str, float] = {}
+        if n == 0 or cfg.source == "env":
+            return sums
+        feat = torch.cat(self.feats)
+        if cfg.amim:
+            sums["amim"] = n * amim_reward(torch.cat(self.post_logits), torch.cat(self.prior_logits), cfg.amim_form).item()
+        if cfg.nfp:
+            cond = torch.cat(self.conditions) if self.conditions[0] is not None else None
+            sums["nfp"] = n * nfp_reward(world_model, feat, cond, torch.cat(self.pixels)).item()
+        if cfg.frm:
+            sums["frm"] = n * frm_reward(world_model, feat).item()
+        return sums
+
+    def settle(self, world_model, cfg: IntrinsicConfig) -> None:
+        """Score the frames received so far with the current model, keep only their sums.
+
+        The agent calls this before the world model trains while the block is open.
+        """
+        for key, value in self.pending_sums(world_model, cfg).items():
+            self.scored_sums[key] = self.scored_sums.get(key, 0.0) + value
+        self.scored += len(self.feats)
+        for frames in (self.post_logits, self.prior_logits, self.feats, self.conditions, self.pixels):
+            frames.clear()
 
 
-@torch.no_grad()
 def block_reward(world_model, block: SensoryBlock, cfg: IntrinsicConfig) -> tuple[float, dict[str, float]]:
     """r^s = a1*AMIM + a2*NFP + a3*FRM for a finished block (or the env reward, for MB-free).
 
-    A term whose weight is 0 is not computed (the ablations). Returns (r^s, the raw terms).
+    Each raw term is the mean over the block's frames; frames settled earlier keep the scores
+    they got then. The block is not changed. Returns (r^s, the raw terms).
     """
-    terms: dict[str, float] = {}
     if len(block) == 0:
-        return 0.0, terms
-    feat = torch.cat(block.feats)
+        return 0.0, {}
     if cfg.source == "env":
-        terms["env"] = block.env_reward / len(block)
+        terms = {"env": block.env_reward / len(block)}
         return terms["env"], terms
-    if cfg.amim:
-        terms["amim"] = amim_reward(torch.cat(block.post_logits), torch.cat(block.prior_logits), cfg.amim_form).item()
-    if cfg.nfp:
-        cond = torch.cat(block.conditions) if block.conditions[0] is not None else None
-        terms["nfp"] = nfp_reward(world_model, feat, cond, torch.cat(block.pixels)).item()
-    if cfg.frm:
-        terms["frm"] = frm_reward(world_model, feat).item()
+    sums = dict(block.scored_sums)
+    for key, value in block.pending_sums(world_model, cfg).items():
+        sums[key] = sums.get(key, 0.0) + value
+    terms = {key: total / len(block) for key, total in sums.items()}
     reward = cfg.amim * terms.get("amim", 0.0) + cfg.nfp * terms.get("nfp", 0.0) + cfg.frm * terms.get("frm", 0.0)
     return reward, terms

@@ -27,22 +27,24 @@ class TanhNormalActor(nn.Module):
         self.raw_init_std = math.log(math.exp(cfg.init_std) - 1)
         self.min_std = cfg.min_std
 
-    def forward(self, feat: torch.Tensor, deterministic: bool = False, mode_samples: int = 100) -> torch.Tensor:
+    def forward(self, feat: torch.Tensor, deterministic: bool = False, mode_samples: int = 100,
+                generator: torch.Generator | None = None) -> torch.Tensor:
+        """An action sample, or (deterministic) the mode estimate; `generator` feeds the mode's samples."""
         mean, raw_std = self.net(feat).chunk(2, -1)
         mean = 5.0 * torch.tanh(mean / 5.0)
         std = F.softplus(raw_std + self.raw_init_std) + self.min_std
         if deterministic:
-            return self._mode(mean, std, mode_samples)
+            return self._mode(mean, std, mode_samples, generator)
         return torch.tanh(mean + std * torch.randn_like(mean))
 
     @staticmethod
-    def _mode(mean: torch.Tensor, std: torch.Tensor, n: int) -> torch.Tensor:
+    def _mode(mean: torch.Tensor, std: torch.Tensor, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """The most likely of n samples under the tanh-transformed density (the release's mode).
 
         tanh(mean) is not the mode once std is large: the density then piles up near +-1, where
         a policy trained by sampling actually acts.
         """
-        pre = mean + std * torch.randn(n, *mean.shape, device=mean.device, dtype=mean.dtype)
+        pre = mean + std * torch.randn(n, *mean.shape, device=mean.device, dtype=mean.dtype, generator=generator)
         log_prob = (-0.5 * ((pre - mean) / std).pow(2) - std.log()).sum(-1)
         log_prob = log_prob - (2 * (math.log(2) - pre - F.softplus(-2 * pre))).sum(-1)  # tanh Jacobian
         best = log_prob.argmax(0)  # (batch,)

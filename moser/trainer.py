@@ -1,8 +1,8 @@
 """The one training loop (design decision 9): seed steps, the update schedule, evaluation with
 the sensory policy acting, CSV logs, checkpoints and resume.
 
-A method is an agent with begin_episode / act / observe / end_episode / train / checkpoint /
-restore; baselines add agents, not loops. Checkpoints are taken at episode boundaries and every
+A method is an agent with begin_episode / begin_evaluation / act / observe / end_episode / train /
+checkpoint / restore; baselines add agents, not loops. Checkpoints are taken at episode boundaries and every
 episode's env seed is derived from (run seed, episode index), so a resumed run continues
 exactly as an uninterrupted one would (on CPU).
 """
@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from moser.config import RESUMABLE_CHANGES, MoserConfig, config_diff, to_dict
+from moser.replay import rows_for_budget
 from moser.rundir import CsvLog, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info, read_csv, trim_csv
 
 TRAIN_COLUMNS = [
@@ -87,7 +88,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         pixel_shape = tuple(self.env.observation_space["pixels"].shape)
-        capacity = min(cfg.replay_capacity, cfg.total_env_steps // self.action_repeat + self.env.task.episode_steps * 2 + 2)
+        capacity = min(cfg.replay_capacity, rows_for_budget(cfg.total_env_steps, self.env.task.episode_steps, self.action_repeat))
         self.agent = make_agent(cfg, self.env.motor_dim, pixel_shape, capacity, self.device, self.rng)
         self.counters = Counters()
         self._resume()
@@ -142,6 +143,7 @@ class Trainer:
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
         }
         atomic_torch_save(self.run_dir / "checkpoint.pt", state)
+        self._log(f"[checkpoint] env step {self.counters.env_steps:,}")
 
     def _log(self, text: str) -> None:
         if not self.quiet:
@@ -222,7 +224,9 @@ class Trainer:
         cfg, c, env, agent = self.cfg, self.counters, self.eval_env, self.agent
         returns, poses, finals, frames = [], [], [], []
         for i in range(cfg.eval_episodes):
-            obs, info = env.reset(seed=_episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True))
+            episode_seed = _episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True)
+            obs, info = env.reset(seed=episode_seed)
+            agent.begin_evaluation(episode_seed)
             agent.begin_episode(obs, training=False)
             total, done = 0.0, False
             video = cfg.save_video and i == 0

@@ -169,12 +169,15 @@ def test_registry_k_and_scale_are_used():
 def test_out_of_bounds_resets_to_start_pose_by_default():
     with env_of("cheetah_run", sensor_every=1) as env:
         env.reset(seed=0)
-        flags = []
+        flags, deltas = [], []
         for _ in range(4):  # d: 3 -> 2 -> 1 -> 0 -> -1 (out)
             *_, info = step_zero(env, sensory=[-1, 0, 0])
             flags.append((info["sensor_out_of_bounds"], info["sensor_terminal"]))
+            deltas.append(info["sensor_delta"])
         assert flags == [(False, False)] * 3 + [(True, True)]
         np.testing.assert_allclose(info["camera_pose"], [3, 90, -45])
+        # The view change that happened: a^s, then the jump back from d = 0 to the start d = 3.
+        np.testing.assert_allclose(deltas, [[-1, 0, 0]] * 3 + [[3, 0, 0]])
         obs, *_ = step_zero(env, sensory=[0, -1, 0])
         np.testing.assert_allclose(obs["camera"], [0.3, 89 / 180, 0.25], rtol=1e-6)
 
@@ -185,6 +188,7 @@ def test_out_of_bounds_clip():
         obs, *_, info = step_zero(env, sensory=[1, 1, -1])
         assert info["sensor_out_of_bounds"] and not info["sensor_terminal"]
         np.testing.assert_allclose(info["camera_pose"], [10, 130, -85])
+        np.testing.assert_allclose(info["sensor_delta"], [7 / 40, 1, -1], rtol=1e-6)  # d was clipped at 10
         *_, info = step_zero(env, sensory=[1, 1, -1])
         np.testing.assert_allclose(info["camera_pose"], [10, 170, -90])
         *_, info = step_zero(env, sensory=[1, 1, 0])

@@ -1,18 +1,26 @@
-"""MOSER's real entry point on the smoke preset: end to end, kill -9 and resume, determinism,
-refused config changes, non-finite losses, bad input."""
+"""MOSER's real entry point on the smoke preset: end to end, kill -9 after a mid-run checkpoint and
+resume, restored state, determinism, refused config changes, non-finite losses, bad input."""
 from __future__ import annotations
 
 import csv
-import os
+import json
+import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch
 
+from moser.config import from_dict
+from moser.replay import rows_for_budget
+from moser.train import build_agent
 from moser.train import main as train_main
+from moser.trainer import Trainer
 
 TIMING = {"wall_s", "steps_per_s"}  # the only columns allowed to differ between identical runs
 SMOKE = ["--task", "walker_walk", "--preset", "smoke", "--seed", "3"]
@@ -50,24 +58,27 @@ def test_smoke_run_writes_the_run_directory(reference_run: Path):
     assert any(abs(float(r["final_camera_d"]) - 3.0) > 1e-3 for r in evals)
 
 
-def test_kill_and_resume_gives_the_same_rows(reference_run: Path, tmp_path: Path):
+def test_kill_after_a_mid_run_checkpoint_resumes_from_it(reference_run: Path, tmp_path: Path):
     run = tmp_path / "run"
-    proc = subprocess.Popen(_cli(*SMOKE, "--run-dir", str(run)), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(_cli(*SMOKE, "--run-dir", str(run)), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
+    reader.start()
+    # Kill -9 during the second episode, once the checkpoint at env step 1,000 (after the first
+    # training episode and its evaluation) is on disk: resuming must restore mid-run state.
     deadline = time.time() + 300
-    # Kill -9 during the second episode: after the first episode's checkpoint was written.
-    while time.time() < deadline:
-        if (run / "train.csv").exists() and len(_rows(run / "train.csv")) >= 1 and (run / "checkpoint.pt").exists():
-            break
-        if proc.poll() is not None:
-            pytest.fail(f"run ended before it could be killed: {proc.stderr.read().decode()[-2000:]}")
-        time.sleep(0.05)
+    while not any("[checkpoint] env step 1,000" in line for line in lines):
+        if proc.poll() is not None or time.time() > deadline:
+            proc.kill()
+            pytest.fail("run ended before the mid-run checkpoint:\n" + "".join(lines)[-3000:])
+        time.sleep(0.02)
     time.sleep(1.0)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (run / "DONE").exists()
     resumed = subprocess.run(_cli(*SMOKE, "--run-dir", str(run)), capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "[resume]" in resumed.stdout
+    assert "[resume]" in resumed.stdout and "from env step 1,000" in resumed.stdout, resumed.stdout[-2000:]
     # Same rows as the uninterrupted run: none lost, none duplicated, identical values (CPU).
     assert _rows(run / "train.csv") == _rows(reference_run / "train.csv")
     assert _rows(run / "eval.csv") == _rows(reference_run / "eval.csv")
@@ -75,6 +86,55 @@ def test_kill_and_resume_gives_the_same_rows(reference_run: Path, tmp_path: Path
     again = subprocess.run(_cli(*SMOKE, "--run-dir", str(run)), capture_output=True, text=True, timeout=600)
     assert again.returncode == 0 and "[done]" in again.stdout
     assert _rows(run / "eval.csv") == _rows(reference_run / "eval.csv")
+
+
+def _same_tensors(a, b) -> bool:
+    """Equality of nested optimiser state dicts (tensors compared exactly)."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same_tensors(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(_same_tensors(x, y) for x, y in zip(a, b))
+    if isinstance(a, torch.Tensor):
+        return torch.equal(a, b)
+    return a == b
+
+
+def test_resume_restores_sensory_replay_optimisers_and_rng(reference_run: Path, tmp_path: Path):
+    run = tmp_path / "run"
+    shutil.copytree(reference_run, run)
+    (run / "DONE").unlink()
+    saved = torch.load(run / "checkpoint.pt", weights_only=False)
+    cfg = from_dict(json.loads((run / "config.json").read_text()))
+    trainer = Trainer(cfg, run, build_agent, quiet=True)
+    try:
+        agent = trainer.agent
+        assert torch.equal(torch.get_rng_state(), saved["torch_rng"])
+        assert trainer.rng.bit_generator.state == saved["numpy_rng"]
+        assert vars(trainer.counters) == saved["counters"] and trainer.counters.env_steps == 2000
+        replay = saved["agent"]["sensory"]["replay"]
+        assert replay["size"] > 0 and agent.sensory.replay.size == replay["size"]
+        for key, rows in replay["data"].items():
+            assert np.array_equal(agent.sensory.replay.data[key][: len(rows)], rows), key
+        restored = {"wm_opt": agent.wm.optimizer, "actor_opt": agent.motor.actor_opt, "critic_opt": agent.motor.critic_opt}
+        saved_opts = {"wm_opt": saved["agent"]["wm_opt"], **{k: saved["agent"]["motor"][k] for k in ("actor_opt", "critic_opt")}}
+        for name in ("actor_opt", "critic_opt", "alpha_opt"):
+            restored[f"sensory_{name}"] = getattr(agent.sensory, name)
+            saved_opts[f"sensory_{name}"] = saved["agent"]["sensory"][name]
+        for name, opt in restored.items():
+            assert saved_opts[name]["state"], f"{name} has no state to restore"  # a fresh optimiser would pass trivially
+            assert _same_tensors(opt.state_dict(), saved_opts[name]), name
+        assert agent.replay.total == saved["agent"]["replay_rows"]
+    finally:
+        trainer.close()
+
+
+def test_replay_capacity_counts_every_episode_reset_row(reference_run: Path):
+    # Jaco at 1M env steps: 4000 episodes of 125 agent steps, each with its reset row.
+    assert rows_for_budget(1_000_000, 125, 2) == 4000 * 126
+    # The smoke run: 1200 env steps of 500-step walker episodes run two whole episodes.
+    assert rows_for_budget(1200, 500, 2) == 2 * 501
+    rows = torch.load(reference_run / "checkpoint.pt", weights_only=False)["agent"]["replay_rows"]
+    assert rows == rows_for_budget(1200, 500, 2)
 
 
 def test_changed_config_is_refused(reference_run: Path, capsys):

@@ -188,9 +188,13 @@ class CameraEnv(gym.Env):
             raise ValueError(f"action contains NaN or inf: {a}")
         a = np.clip(a, -1.0, 1.0)  # exploration noise may leave [-1, 1]
         applied = oob = False
+        delta = np.zeros(self.sensor_dim, np.float32)
         if self.sensor_due:
+            before = self._cam.pose.copy()
             oob = self._cam.apply(a[self.motor_dim:])
             applied = True
+            # The view change that happened, in action units: a^s itself unless the pose was reset or clipped.
+            delta = ((self._cam.pose - before) / self._cam.scale).astype(np.float32)
         motor = self._act_lo + 0.5 * (a[:self.motor_dim] + 1.0) * (self._act_hi - self._act_lo)
         reward, discount, last = 0.0, 1.0, False
         for _ in range(self.task.action_repeat):
@@ -204,7 +208,7 @@ class CameraEnv(gym.Env):
         truncated = last or self._t >= self.task.episode_steps
         self._done = truncated
         obs = self._obs()
-        return obs, reward, False, truncated, self._info(applied, oob, discount)
+        return obs, reward, False, truncated, self._info(applied, oob, discount, delta)
 
     def _obs(self) -> dict:
         data, look = self._data, self.lookat()
@@ -219,7 +223,7 @@ class CameraEnv(gym.Env):
             cam = self._cam.normalise(v) if kind == "free" else np.zeros(3, np.float32)
         return {"pixels": pixels, "camera": cam}
 
-    def _info(self, applied: bool, oob: bool, discount: float) -> dict:
+    def _info(self, applied: bool, oob: bool, discount: float, delta: np.ndarray | None = None) -> dict:
         if self._views is None:
             pose = self._cam.pose.copy()
         else:
@@ -232,6 +236,7 @@ class CameraEnv(gym.Env):
             "sensor_out_of_bounds": oob,
             # The sensory-episode terminal: only "reset" mode ends the sensory episode.
             "sensor_terminal": oob and self._cam.mode == "reset",
+            "sensor_delta": np.zeros(self.sensor_dim, np.float32) if delta is None else delta,
             "discount": discount,
             "agent_step": self._t,
         }
