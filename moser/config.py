@@ -112,8 +112,26 @@ class MotorConfig:
 
 
 @dataclass(frozen=True)
-class MoserConfig:
-    """One MOSER run: task, budget, update schedule and all parts."""
+class CameraConfig:
+    """The camera of a fixed-view run (the `fixed` env variant: DreamerV2, DrQ, Fig. 7).
+
+    At most one of `mjcf`, `pose` and `from_run` is set; none means the task's default view
+    (MJCF camera 0; quadruped 2).
+    """
+
+    mjcf: int | None = None
+    """An MJCF camera id of the task's model (`reproduce views` shows them)."""
+    pose: tuple[float, float, float] | None = None
+    """A free camera (distance, azimuth, elevation in degrees) looking at the task's look-at point,
+    inside the task's camera bounds; on the command line `camera.pose=3,90,-45`."""
+    from_run: str | None = None
+    """A finished MOSER run directory: its final evaluation camera becomes `pose` (Fig. 7)."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What every method's run shares: task, seed, budget, schedule, evaluation, checkpoints,
+    device and rendering. The trainer reads only these; a method's config extends it."""
 
     task: str = "walker_walk"
     """Task registry name (`reproduce list`)."""
@@ -122,18 +140,14 @@ class MoserConfig:
     """Environment (control) steps; one agent step is action_repeat of them."""
     seed_env_steps: int = 5000
     """Uniform-random motor actions with the camera at the start pose before training (release)."""
-    batch: int = 50
-    """World-model and motor batch: sequences per update."""
-    seq_len: int = 50
-    """Sequence length T."""
     train_every: int = 500
     """Agent steps between training phases (release: one 1000-env-step episode)."""
     updates_per_train: int = 100
-    """Gradient updates (world model, actor, critic) per training phase."""
+    """Gradient updates per training phase."""
     eval_every_env_steps: int = 10_000
     eval_episodes: int = 10
     replay_capacity: int = 1_000_000
-    """Agent steps kept in the sequence replay (capped at the run's length)."""
+    """Agent steps kept in the replay (capped at what the run adds)."""
     sensor_every: int | None = None
     """k: agent steps between sensory actions; None takes the task's registry value."""
     sensor_scale: float | None = None
@@ -153,10 +167,30 @@ class MoserConfig:
     """torch CPU threads; 0 leaves torch's default. Batch-1 acting with small nets runs much
     faster on one thread when the cores are shared (measured: 10x in smoke runs)."""
     log_every_episodes: int = 1
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+
+@dataclass(frozen=True)
+class DreamerConfig(RunConfig):
+    """A DreamerV2-style agent: world model + motor actor-critic (MOSER and the MB baselines)."""
+
+    batch: int = 50
+    """World-model and motor batch: sequences per update."""
+    seq_len: int = 50
+    """Sequence length T."""
+    model: ModelConfig = field(default_factory=lambda: ModelConfig(condition="none"))
+    """A fixed-view Dreamer has no sensory action: its decoder sees the latent only."""
+    motor: MotorConfig = field(default_factory=MotorConfig)
+
+
+@dataclass(frozen=True)
+class MoserConfig(DreamerConfig):
+    """One MOSER run: the Dreamer parts plus the sensory policy and its intrinsic rewards."""
+
     model: ModelConfig = field(default_factory=ModelConfig)
+    """The view-conditional world model (decoder condition a^s by default)."""
     intrinsic: IntrinsicConfig = field(default_factory=IntrinsicConfig)
     sensory: SensoryConfig = field(default_factory=SensoryConfig)
-    motor: MotorConfig = field(default_factory=MotorConfig)
 
 
 # Fields a resumed run may change without being refused: they extend or describe a run but do
@@ -228,12 +262,17 @@ def _merge(cfg: Any, updates: dict[str, Any], where: str = "") -> Any:
 
 
 def _coerce(value: Any, current: Any, name: str) -> Any:
-    """Parse a CLI string into the type of the field's current value."""
+    """Parse a CLI string into the type of the field's current value ('3,90,-45' -> a tuple)."""
     if not isinstance(value, str) or isinstance(current, str):
-        return value
+        return tuple(value) if isinstance(value, list) else value
     text = value.strip()
     if text.lower() in ("none", "null"):
         return None
+    if "," in text:
+        try:
+            return tuple(float(x) for x in text.split(","))
+        except ValueError:
+            raise ConfigError(f"option {name!r} takes numbers separated by commas, got {value!r}") from None
     if isinstance(current, bool):
         if text.lower() in ("1", "true", "yes", "on"):
             return True
@@ -270,21 +309,53 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return nested
 
 
-def make_config(preset: str = "paper", overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> MoserConfig:
-    """Build a validated config from a preset name, dotted overrides and keyword fields."""
-    if preset not in PRESETS:
-        raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(PRESETS)}")
-    cfg = _merge(MoserConfig(), PRESETS[preset])
+def build_config(cls: type, presets: dict[str, dict[str, Any]], preset: str = "paper",
+                 overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> Any:
+    """A validated config of dataclass `cls` from a preset name, dotted overrides and keyword fields.
+
+    Every method's config is built here: MOSER's (make_config) and the baselines'.
+    """
+    if preset not in presets:
+        raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(presets)}")
+    cfg = _merge(cls(), presets[preset])
     if overrides:
         cfg = _merge(cfg, parse_overrides(overrides) if isinstance(overrides, list) else overrides)
     if top:
         cfg = _merge(cfg, top)
+    cfg = resolve_camera(cfg)
     validate(cfg)
     return cfg
 
 
-def validate(cfg: MoserConfig) -> None:
-    """Raise ConfigError for values that cannot work."""
+def make_config(preset: str = "paper", overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> MoserConfig:
+    """Build a validated MOSER config from a preset name, dotted overrides and keyword fields."""
+    return build_config(MoserConfig, PRESETS, preset, overrides, **top)
+
+
+def resolve_camera(cfg: Any) -> Any:
+    """Fill camera.pose from camera.from_run: the final evaluation camera of a finished run."""
+    cam = cfg.camera
+    if cam.from_run is None:
+        return cfg
+    import csv
+    from pathlib import Path
+
+    run = Path(cam.from_run)
+    if not (run / "DONE").exists() or not (run / "eval.csv").exists():
+        raise ConfigError(f"camera.from_run={cam.from_run!r} is not a finished run (no DONE and eval.csv there)")
+    with open(run / "eval.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    try:
+        pose = tuple(float(rows[-1][f"final_camera_{axis}"]) for axis in ("d", "az", "el"))
+    except (IndexError, KeyError, ValueError):
+        raise ConfigError(f"{run / 'eval.csv'} has no final_camera_d/az/el in its last row") from None
+    if cam.pose is not None and tuple(cam.pose) != pose:
+        raise ConfigError(f"camera.pose={cam.pose} contradicts camera.from_run (its final camera is {pose})")
+    return replace(cfg, camera=replace(cam, pose=pose))
+
+
+def validate(cfg: RunConfig) -> None:
+    """Raise ConfigError for values that cannot work (for any method's config)."""
     choices = {
         ("model", "condition"): ("action", "pose", "none"),
         ("intrinsic", "amim_form"): ("posterior_entropy", "info_gain"),
@@ -294,39 +365,66 @@ def validate(cfg: MoserConfig) -> None:
         ("", "device"): ("auto", "cpu", "cuda"),
     }
     for (group, name), valid in choices.items():
+        if group and not hasattr(cfg, group):
+            continue
         value = getattr(getattr(cfg, group) if group else cfg, name)
         if value not in valid:
             key = f"{group}.{name}" if group else name
             raise ConfigError(f"{key}={value!r} is not one of {', '.join(valid)}")
-    positive = {
-        "total_env_steps": cfg.total_env_steps, "batch": cfg.batch, "train_every": cfg.train_every,
-        "eval_every_env_steps": cfg.eval_every_env_steps, "eval_episodes": cfg.eval_episodes,
-        "replay_capacity": cfg.replay_capacity, "sensory.batch": cfg.sensory.batch,
-        "motor.horizon": cfg.motor.horizon, "model.deter": cfg.model.deter, "model.stoch": cfg.model.stoch,
-        "model.classes": cfg.model.classes, "checkpoint_every_env_steps": cfg.checkpoint_every_env_steps,
-    }
+    positive = {"total_env_steps": cfg.total_env_steps, "train_every": cfg.train_every,
+                "eval_every_env_steps": cfg.eval_every_env_steps, "eval_episodes": cfg.eval_episodes,
+                "replay_capacity": cfg.replay_capacity, "checkpoint_every_env_steps": cfg.checkpoint_every_env_steps}
+    for dotted in ("batch", "sensory.batch", "motor.horizon", "model.deter", "model.stoch", "model.classes"):
+        node = cfg
+        for part in dotted.split("."):
+            node = getattr(node, part, None)
+        if node is not None:
+            positive[dotted] = node
     for key, value in positive.items():
         if value < 1:
             raise ConfigError(f"{key} must be >= 1, got {value}")
-    if cfg.seq_len < 2:
+    if getattr(cfg, "seq_len", 2) < 2:
         raise ConfigError(f"seq_len must be >= 2, got {cfg.seq_len}")
     if cfg.sensor_every is not None and cfg.sensor_every < 1:
         raise ConfigError(f"sensor_every (k) must be >= 1, got {cfg.sensor_every}")
     if cfg.seed_env_steps < 0 or cfg.updates_per_train < 0:
         raise ConfigError("seed_env_steps and updates_per_train must be >= 0")
-    for name in ("amim", "nfp", "frm"):
-        if getattr(cfg.intrinsic, name) < 0:
-            raise ConfigError(f"intrinsic.{name} must be >= 0 (0 removes the term)")
+    if hasattr(cfg, "model") and not hasattr(cfg, "sensory") and cfg.model.condition != "none":
+        raise ConfigError(f"model.condition={cfg.model.condition!r} needs a sensory policy; a fixed-view Dreamer takes none")
+    if hasattr(cfg, "intrinsic"):
+        for name in ("amim", "nfp", "frm"):
+            if getattr(cfg.intrinsic, name) < 0:
+                raise ConfigError(f"intrinsic.{name} must be >= 0 (0 removes the term)")
+    _validate_camera(cfg)
 
 
-def to_dict(cfg: MoserConfig) -> dict[str, Any]:
+def _validate_camera(cfg: RunConfig) -> None:
+    cam = cfg.camera
+    if cam.mjcf is not None and cam.pose is not None:
+        raise ConfigError("give camera.mjcf (an MJCF camera id) or camera.pose / camera.from_run, not both")
+    if cam.mjcf is not None and (not isinstance(cam.mjcf, int) or isinstance(cam.mjcf, bool) or cam.mjcf < 0):
+        raise ConfigError(f"camera.mjcf must be an MJCF camera id >= 0, got {cam.mjcf!r}")
+    if cam.pose is not None:
+        from moser.envs.tasks import UnknownTaskError, check_pose, get_task  # pure python: no dm_control
+
+        try:
+            bounds = get_task(cfg.task).bounds
+        except UnknownTaskError:
+            return  # the unknown task is reported by the caller, with the list of known ones
+        try:
+            check_pose(cam.pose, bounds, "camera.pose")
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+
+
+def to_dict(cfg: RunConfig) -> dict[str, Any]:
     """Plain nested dict of a config (JSON-ready)."""
     return dataclasses.asdict(cfg)
 
 
-def from_dict(data: dict[str, Any]) -> MoserConfig:
+def from_dict(data: dict[str, Any], cls: type = MoserConfig) -> Any:
     """Inverse of to_dict; refuses unknown keys."""
-    cfg = _merge(MoserConfig(), data)
+    cfg = _merge(cls(), data)
     validate(cfg)
     return cfg
 

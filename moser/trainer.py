@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from moser.config import RESUMABLE_CHANGES, MoserConfig, config_diff, to_dict
+from moser.config import RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
 from moser.replay import rows_for_budget
 from moser.rundir import CsvLog, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info, read_csv, trim_csv
 
@@ -70,7 +70,7 @@ def _episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
 class Trainer:
     """Runs one (method, task, seed) in `run_dir`, resuming from its checkpoint when present."""
 
-    def __init__(self, cfg: MoserConfig, run_dir: str | Path, make_agent, env_variant: str = "active", quiet: bool = False):
+    def __init__(self, cfg: RunConfig, run_dir: str | Path, make_agent, env_variant: str = "active", quiet: bool = False):
         from moser.envs import make_env  # dm_control is imported only when training
 
         self.cfg, self.run_dir, self.quiet = cfg, Path(run_dir), quiet
@@ -80,8 +80,13 @@ class Trainer:
             torch.set_num_threads(cfg.threads)
         self.device = resolve_device(cfg.device)
         env_kwargs: dict[str, Any] = dict(render_quality=cfg.render_quality)
-        if env_variant == "active":
-            env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds)
+        if env_variant == "active":  # camera.pose, if given, is the start pose
+            env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds,
+                              camera_pose=cfg.camera.pose)
+        elif env_variant == "fixed":
+            env_kwargs.update(camera=cfg.camera.mjcf, camera_pose=cfg.camera.pose)
+        elif cfg.camera.mjcf is not None or cfg.camera.pose is not None:
+            raise ValueError(f"camera.mjcf / camera.pose do not apply to the {env_variant!r} variant (its views are the task's)")
         self.env = make_env(cfg.task, env_variant, seed=cfg.seed, **env_kwargs)
         self.eval_env = make_env(cfg.task, env_variant, seed=cfg.seed + 10_000, **env_kwargs)
         self.action_repeat = self.env.task.action_repeat

@@ -25,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     override, _ = ABLATIONS[args.remove]
     spec = RunSpec("moser", args.task, args.seed, args.preset, (override, *args.overrides), variant=f"-{args.remove}")
-    from moser.train import main as train_main
+    from reproduce.train import main as train_main
 
     return train_main(["--task", spec.task, "--preset", spec.profile, "--seed", str(spec.seed),
                        "--run-dir", spec.run_dir(), *spec.overrides])

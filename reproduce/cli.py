@@ -12,7 +12,7 @@ import sys
 # an exit code.
 COMMANDS: dict[str, tuple[str, str]] = {
     "list": ("reproduce.listing:main", "tasks, methods, presets and experiments"),
-    "train": ("moser.train:main", "train one MOSER run (resumes when the run directory exists)"),
+    "train": ("reproduce.train:main", "train one run of any method (--method, default moser; resumes)"),
     "ablation": ("reproduce.ablation:main", "one MOSER ablation run: --remove vwm|amim|nfp|frm (Fig. 5a)"),
     "smoke": ("reproduce.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
     "fig1": ("reproduce.fig1:main", "Fig. 1: MINE mutual information per viewpoint on Walker2d"),

@@ -18,27 +18,75 @@ def load(target: str):
 
 @dataclass(frozen=True)
 class MethodSpec:
-    """One method of the paper's comparisons."""
+    """One method of the paper's comparisons: what `reproduce train --method NAME` builds."""
 
     name: str
     label: str
     """Name in the paper's figures and tables."""
-    train: str
-    """'module:function' taking (config, run_dir) and returning the last evaluation row."""
-    make_config: str
-    """'module:function' taking (preset, overrides, **fields) and returning a validated config."""
+    colour: str
+    """Matplotlib colour of the method in every figure."""
     env_variant: str
-    """Camera variant of moser.envs.make_env the method trains on."""
+    """Camera variant of moser.envs.make_env the method trains on: active, fixed or multiview."""
+    config: str
+    """'module:Class' of the method's config (a moser.config.RunConfig subclass)."""
+    presets: str
+    """'module:NAME' of its presets dict (paper, small, smoke, ...)."""
+    agent: str
+    """'module:function' building the agent: (cfg, motor_dim, pixel_shape, capacity, device, rng)."""
     description: str
     paper_section: str
 
 
 METHODS: dict[str, MethodSpec] = {
     "moser": MethodSpec(
-        name="moser", label="MOSER", train="moser.train:train", make_config="moser.config:make_config",
-        env_variant="active", paper_section="§4, Fig. 3-6, Tables 1-2",
+        name="moser", label="MOSER", colour="#d62728", env_variant="active",
+        config="moser.config:MoserConfig", presets="moser.config:PRESETS", agent="moser.train:build_agent",
+        paper_section="§4, Fig. 3-6, Tables 1-2",
         description="view-conditional world model + Dreamer motor policy + SAC sensory policy on AMIM/NFP/FRM"),
+    "dreamerv2": MethodSpec(
+        name="dreamerv2", label="DreamerV2", colour="#7f7f7f", env_variant="fixed",
+        config="moser.config:DreamerConfig", presets="baselines.dreamer:DREAMERV2_PRESETS",
+        agent="baselines.dreamer:build_dreamer", paper_section="Fig. 7",
+        description="DreamerV2 on a fixed camera (camera.mjcf / camera.pose / camera.from_run)"),
+    "mb_free": MethodSpec(
+        name="mb_free", label="MB-free", colour="#1f77b4", env_variant="active",
+        config="moser.config:MoserConfig", presets="baselines.dreamer:MB_FREE_PRESETS",
+        agent="baselines.dreamer:build_mb_free", paper_section="§5.1, Table 1",
+        description="DreamerV2 world model (no view condition) + a separate sensory SAC on the env reward"),
+    "mb_multiview": MethodSpec(
+        name="mb_multiview", label="MB-multiview", colour="#2ca02c", env_variant="multiview",
+        config="moser.config:DreamerConfig", presets="baselines.dreamer:DREAMERV2_PRESETS",
+        agent="baselines.dreamer:build_dreamer", paper_section="§5.1, Table 1, Fig. 7",
+        description="DreamerV2 on two fixed views stacked as 6 channels (encoder and decoder)"),
 }
+
+
+class UnknownMethodError(KeyError, ValueError):
+    """A method name that is not registered."""
+
+    def __str__(self) -> str:  # KeyError would print the message with quotes
+        return str(self.args[0])
+
+
+def get_method(name: str) -> MethodSpec:
+    """The registered method `name`; the error lists the valid names."""
+    if name not in METHODS:
+        raise UnknownMethodError(f"unknown method {name!r}; valid: {', '.join(METHODS)}")
+    return METHODS[name]
+
+
+def method_presets(name: str) -> dict:
+    """The presets dict of a method (imports its config module, not torch)."""
+    return load(get_method(name).presets)
+
+
+def method_config(name: str, preset: str = "paper", overrides=None, **top):
+    """A validated config for method `name` (moser.config.build_config with its class and presets)."""
+    from moser.config import build_config
+
+    spec = get_method(name)
+    return build_config(load(spec.config), load(spec.presets), preset, overrides, **top)
+
 
 # MOSER's ablations (Fig. 5a, Table 2): `reproduce ablation --remove <name>` applies the override.
 ABLATIONS: dict[str, tuple[str, str]] = {
@@ -103,7 +151,8 @@ def format_registry() -> str:
     """Plain-text listing of methods, ablations, profiles and experiments (`reproduce list`)."""
     lines = ["methods:"]
     for m in METHODS.values():
-        lines.append(f"  {m.name:<10} {m.label:<10} [{m.env_variant} camera] {m.description} ({m.paper_section})")
+        lines.append(f"  {m.name:<13} {m.label:<13} [{m.env_variant} camera] {m.description} ({m.paper_section}); "
+                     f"presets: {', '.join(load(m.presets))}")
     lines.append("ablations (reproduce train ... <override>):")
     for name, (override, text) in ABLATIONS.items():
         lines.append(f"  {name:<10} {override:<24} {text}")

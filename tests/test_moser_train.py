@@ -19,7 +19,7 @@ import torch
 from moser.config import from_dict
 from moser.replay import rows_for_budget
 from moser.train import build_agent
-from moser.train import main as train_main
+from reproduce.train import main as train_main
 from moser.trainer import Trainer
 
 TIMING = {"wall_s", "steps_per_s"}  # the only columns allowed to differ between identical runs

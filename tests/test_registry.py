@@ -7,12 +7,14 @@ import sys
 import pytest
 
 from reproduce import cli
-from reproduce.registry import ABLATIONS, EXPERIMENTS, METHODS, RunSpec, load
+from reproduce.registry import ABLATIONS, EXPERIMENTS, METHODS, RunSpec, load, method_config
 
 
 def test_registry_targets_resolve():
     for method in METHODS.values():
-        assert callable(load(method.train)) and callable(load(method.make_config))
+        assert callable(load(method.agent)) and isinstance(load(method.presets), dict)
+        for preset in ("paper", "small", "smoke"):
+            method_config(method.name, preset)
     for experiment in EXPERIMENTS.values():
         assert callable(load(experiment.entry))
     for name, (target, _) in cli.COMMANDS.items():
