@@ -64,22 +64,44 @@ class IntrinsicConfig:
 
 
 @dataclass(frozen=True)
-class SensoryConfig:
+class SacConfig:
+    """Soft actor-critic (moser/sac.py): the sensory policy, DrQ's motor SAC, MF-joint, SUGARL and
+    the Fig. 1 state teacher all use it."""
+
+    hidden: int = 256
+    """Width of the hidden layers of actor and critics."""
+    layers: int = 2
+    """Hidden layers of actor and critics."""
+    batch: int = 256
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-4
+    alpha_lr: float = 1e-4
+    init_alpha: float = 0.1
+    """Initial entropy temperature."""
+    target_entropy: float | None = None
+    """None: -|A| (the usual choice)."""
+    tau: float = 0.005
+    """Polyak rate of the target critics (and of the target encoder, when there is one)."""
+    gamma: float = 0.99
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    actor_update_every: int = 1
+    """Critic updates per actor and temperature update (DrQ: 2)."""
+    target_update_every: int = 1
+    """Critic updates per Polyak step (DrQ: 2)."""
+
+
+@dataclass(frozen=True)
+class SensoryConfig(SacConfig):
     """The sensory SAC policy on the normalised camera state (§4.2, Algorithm 2)."""
 
     hidden: int = 256
     """Width of the two hidden layers of actor and critics."""
     batch: int = 500
     """SAC batch size (Table 3)."""
-    actor_lr: float = 1e-4
-    critic_lr: float = 1e-4
-    alpha_lr: float = 1e-4
     init_alpha: float = 0.1
     """Initial entropy temperature (appendix Fig. 4 starts at 0.1)."""
-    target_entropy: float = -3.0
-    tau: float = 0.005
-    """Polyak rate of the target critics."""
-    gamma: float = 0.99
+    target_entropy: float | None = -3.0
     terminal_on_reset: bool = False
     """Whether a camera reset (leaving the box with out_of_bounds='reset') ends the sensory
     episode without bootstrapping, as in the release. Off by default: the paper's AMIM (-H) and

@@ -85,14 +85,18 @@ class SequenceReplay:
         self.camera[i] = camera
         self.total += 1
 
-    def sample(self, batch: int, length: int, rng: np.random.Generator, device: torch.device | str = "cpu") -> Batch:
-        """`batch` sequences of `length` consecutive rows, time-major, as tensors on `device`."""
+    def sample_indices(self, batch: int, length: int, rng: np.random.Generator) -> np.ndarray:
+        """(length, batch) row indices of `batch` windows of consecutive rows, drawn uniformly."""
         if self.size < length:
             raise ValueError(f"replay holds {self.size} steps, fewer than the sequence length {length}")
         # Valid starts are those whose window does not run over the write position.
         oldest = self.total - self.size
         starts = oldest + rng.integers(0, self.size - length + 1, size=batch)
-        idx = (starts[None, :] + np.arange(length)[:, None]) % self.capacity  # (T, B)
+        return (starts[None, :] + np.arange(length)[:, None]) % self.capacity  # (T, B)
+
+    def sample(self, batch: int, length: int, rng: np.random.Generator, device: torch.device | str = "cpu") -> Batch:
+        """`batch` sequences of `length` consecutive rows, time-major, as tensors on `device`."""
+        idx = self.sample_indices(batch, length, rng)
         first = self.is_first[idx].copy()
         first[0] = 1.0  # every sequence starts from a fresh state
         return Batch(

@@ -26,7 +26,7 @@ TRAIN_COLUMNS = [
     "sensor_reward", "r_amim", "r_nfp", "r_frm", "r_env", "sensor_out_of_bounds", "sensor_alpha",
     "sensor_critic_loss", "sensor_actor_loss", "sensor_entropy",
     "model_loss", "kl", "obs_loss", "reward_loss", "prior_entropy", "post_entropy", "model_grad_norm",
-    "actor_loss", "critic_loss", "imag_return", "updates", "steps_per_s", "wall_s",
+    "actor_loss", "critic_loss", "imag_return", "alpha", "entropy", "sugarl_reward", "updates", "steps_per_s", "wall_s",
 ]
 EVAL_COLUMNS = [
     "step", "return", "return_std", "return_min", "return_max", "episodes",

@@ -58,6 +58,23 @@ METHODS: dict[str, MethodSpec] = {
         config="moser.config:DreamerConfig", presets="baselines.dreamer:DREAMERV2_PRESETS",
         agent="baselines.dreamer:build_dreamer", paper_section="§5.1, Table 1, Fig. 7",
         description="DreamerV2 on two fixed views stacked as 6 channels (encoder and decoder)"),
+    "drq": MethodSpec(
+        name="drq", label="DrQ", colour="#8c564b", env_variant="fixed",
+        config="baselines.drq:DrqConfig", presets="baselines.drq:DRQ_PRESETS", agent="baselines.drq:build_drq",
+        paper_section="Fig. 7", description="DrQ (SAC + random shifts, K=2/M=2) on a fixed camera, frame stack 3"),
+    "mf_joint": MethodSpec(
+        name="mf_joint", label="MF-joint", colour="#9467bd", env_variant="active",
+        config="baselines.drq:DrqConfig", presets="baselines.drq:MF_JOINT_PRESETS", agent="baselines.drq:build_mf_joint",
+        paper_section="§5.1, Table 1", description="DrQ whose actor outputs [motor, sensory] from [z_t; c_t]"),
+    "mf_multiview": MethodSpec(
+        name="mf_multiview", label="MF-multiview", colour="#e377c2", env_variant="multiview",
+        config="baselines.drq:DrqConfig", presets="baselines.drq:DRQ_PRESETS", agent="baselines.drq:build_drq",
+        paper_section="§5.1, Table 1, Fig. 7", description="DrQ on two fixed views stacked as 6 channels"),
+    "sugarl": MethodSpec(
+        name="sugarl", label="SUGARL", colour="#ff7f0e", env_variant="active",
+        config="baselines.sugarl:SugarlConfig", presets="baselines.sugarl:SUGARL_PRESETS",
+        agent="baselines.sugarl:build_sugarl", paper_section="§5.1, Table 1",
+        description="DrQ + SUGARL's sensorimotor reward and joint motor/sensory critic; its sensory action moves the camera"),
 }
 
 

@@ -9,7 +9,7 @@ import torch
 
 from moser.config import ConfigError, make_config
 from moser.intrinsic import SensoryBlock, amim_reward, block_reward
-from moser.motor import MotorActorCritic, lambda_returns
+from moser.motor import MotorActorCritic
 from moser.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob
 from moser.replay import ReplayMemoryError, SequenceReplay
 from moser.rssm import RSSM, balanced_kl, categorical_entropy, categorical_kl, flatten_time
@@ -87,14 +87,8 @@ def test_rssm_observe_and_imagine_shapes():
     assert rssm.feat(states).shape == (5, T * B, rssm.feat_size) and actions.shape == (4, T * B, 2)
 
 
-def test_lambda_returns_limits():
-    reward = torch.ones(3, 1)
-    value = torch.full((4, 1), 10.0)
-    # lambda = 0: one-step TD targets r + gamma V.
-    assert torch.allclose(lambda_returns(reward, value, 0.9, 0.0), torch.full((3, 1), 1 + 0.9 * 10))
-    # lambda = 1: Monte Carlo with bootstrap at the end: sum gamma^t r + gamma^3 V.
-    mc = 1 + 0.9 + 0.81 + 0.729 * 10
-    assert lambda_returns(reward, value, 0.9, 1.0)[0].item() == pytest.approx(mc)
+# lambda-returns: tests/test_math_returns_sac.py checks them with varying rewards and values (the
+# old constant case here was the fixed point 10 for every lambda, so it could not fail).
 
 
 def test_sac_update_lowers_critic_loss_on_fixed_batch():

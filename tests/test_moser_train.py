@@ -2,14 +2,8 @@
 resume, restored state, determinism, refused config changes, non-finite losses, bad input."""
 from __future__ import annotations
 
-import csv
 import json
 import shutil
-import signal
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -19,28 +13,18 @@ import torch
 from moser.config import from_dict
 from moser.replay import rows_for_budget
 from moser.train import build_agent
-from reproduce.train import main as train_main
 from moser.trainer import Trainer
+from reproduce.train import main as train_main
+from runtools import check_kill_and_resume, rows as _rows, run_train
 
-TIMING = {"wall_s", "steps_per_s"}  # the only columns allowed to differ between identical runs
 SMOKE = ["--task", "walker_walk", "--preset", "smoke", "--seed", "3"]
-
-
-def _rows(path: Path) -> list[dict[str, str]]:
-    with open(path, newline="") as fh:
-        return [{k: v for k, v in row.items() if k not in TIMING} for row in csv.DictReader(fh)]
-
-
-def _cli(*args: str) -> list[str]:
-    return [sys.executable, "-m", "reproduce", "train", *args]
 
 
 @pytest.fixture(scope="module")
 def reference_run(tmp_path_factory) -> Path:
     """One uninterrupted smoke run through the real console entry point."""
     run = tmp_path_factory.mktemp("ref") / "run"
-    done = subprocess.run(_cli(*SMOKE, "--run-dir", str(run)), capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
+    run_train(*SMOKE, "--run-dir", str(run))
     return run
 
 
@@ -59,33 +43,9 @@ def test_smoke_run_writes_the_run_directory(reference_run: Path):
 
 
 def test_kill_after_a_mid_run_checkpoint_resumes_from_it(reference_run: Path, tmp_path: Path):
-    run = tmp_path / "run"
-    proc = subprocess.Popen(_cli(*SMOKE, "--run-dir", str(run)), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")), daemon=True)
-    reader.start()
-    # Kill -9 during the second episode, once the checkpoint at env step 1,000 (after the first
+    # Killed during the second episode, once the checkpoint at env step 1,000 (after the first
     # training episode and its evaluation) is on disk: resuming must restore mid-run state.
-    deadline = time.time() + 300
-    while not any("[checkpoint] env step 1,000" in line for line in lines):
-        if proc.poll() is not None or time.time() > deadline:
-            proc.kill()
-            pytest.fail("run ended before the mid-run checkpoint:\n" + "".join(lines)[-3000:])
-        time.sleep(0.02)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert not (run / "DONE").exists()
-    resumed = subprocess.run(_cli(*SMOKE, "--run-dir", str(run)), capture_output=True, text=True, timeout=600)
-    assert resumed.returncode == 0, resumed.stderr[-3000:]
-    assert "[resume]" in resumed.stdout and "from env step 1,000" in resumed.stdout, resumed.stdout[-2000:]
-    # Same rows as the uninterrupted run: none lost, none duplicated, identical values (CPU).
-    assert _rows(run / "train.csv") == _rows(reference_run / "train.csv")
-    assert _rows(run / "eval.csv") == _rows(reference_run / "eval.csv")
-    # Rerunning a finished run does nothing.
-    again = subprocess.run(_cli(*SMOKE, "--run-dir", str(run)), capture_output=True, text=True, timeout=600)
-    assert again.returncode == 0 and "[done]" in again.stdout
-    assert _rows(run / "eval.csv") == _rows(reference_run / "eval.csv")
+    check_kill_and_resume(SMOKE, tmp_path / "run", reference_run, "1,000")
 
 
 def _same_tensors(a, b) -> bool:

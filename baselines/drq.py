@@ -1,0 +1,247 @@
+"""The DrQ family (Yarats et al. 2021; appendix D.2, Fig. 7): DrQ on a fixed camera, MF-multiview
+(two fixed views stacked as 6 channels) and MF-joint (the actor outputs [a^m, a^s] from [z_t; c_t],
+the critic is Q(z, c, a^m, a^s), and a^s moves the real camera every k steps).
+
+    encoder   4 conv 3x3 (stride 2, 1, 1, 1) -> Linear(feature_dim) -> LayerNorm -> tanh, trained by the
+              critic only; the actor sees its output detached (DrQ's tied convs, one module here)
+    views     replicate pad `image_pad` then a random crop back to 64x64, independently per sample;
+              the soft target averages K views of s', the critic loss sums over M views of s
+    replay    the harness's SequenceReplay of single uint8 frames; a transition is a window of
+              frame_stack + 1 rows, with frames before an episode start replaced by its first frame
+The SAC itself is moser/sac.py, the loop is moser/trainer.py. Inputs are 64x64 (the paper's MF
+baselines), not DrQ's 84x84. docs/baselines.md has the fidelity table.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from moser.config import RunConfig, SacConfig
+
+
+@dataclass(frozen=True)
+class DrqConfig(RunConfig):
+    """A DrQ run: the run-level settings, the SAC, the pixel encoder and DrQ's augmentation."""
+
+    sac: SacConfig = field(default_factory=lambda: SacConfig(
+        hidden=1024, layers=2, batch=512, actor_lr=1e-3, critic_lr=1e-3, alpha_lr=1e-3, init_alpha=0.1,
+        tau=0.01, log_std_min=-10.0, log_std_max=2.0, actor_update_every=2, target_update_every=2))
+    """DrQ's SAC (baselines.md §2.1; the paper's batch 512)."""
+    encoder_depth: int = 32
+    """Filters of each of the 4 convolutions."""
+    feature_dim: int = 50
+    """Encoder output after Linear + LayerNorm + tanh."""
+    frame_stack: int = 3
+    """Consecutive frames stacked on the channel axis."""
+    image_pad: int = 4
+    """Replicate padding of the random shift (shifts of up to +-image_pad pixels)."""
+    k_target: int = 2
+    """K: augmented views of s' whose soft targets are averaged."""
+    m_critic: int = 2
+    """M: augmented views of s whose critic losses are summed."""
+    joint: bool = False
+    """MF-joint: the actor also outputs the sensory action and sees the camera state c."""
+
+
+# ----- network and augmentation ------------------------------------------------------------------
+def random_shift(pixels, pad: int, generator=None):
+    """DrQ's augmentation: replicate-pad by `pad`, then crop back at a random offset per sample.
+
+    pixels (B, C, H, W) float; each output is its input shifted by (dy, dx) in [-pad, pad]^2,
+    with edge pixels repeated where the shift uncovers the border.
+    """
+    import torch
+    import torch.nn.functional as F
+
+    if pad == 0:
+        return pixels
+    b, _, h, w = pixels.shape
+    padded = F.pad(pixels, (pad, pad, pad, pad), mode="replicate")
+    oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator, device=pixels.device)
+    ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator, device=pixels.device)
+    rows = (oy[:, None] + torch.arange(h, device=pixels.device))[:, :, None]  # (B, H, 1)
+    cols = (ox[:, None] + torch.arange(w, device=pixels.device))[:, None, :]  # (B, 1, W)
+    batch = torch.arange(b, device=pixels.device)[:, None, None]
+    return padded.permute(0, 2, 3, 1)[batch, rows, cols].permute(0, 3, 1, 2)
+
+
+def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int, with_camera: bool):
+    """DrQ's pixel encoder (plus the 3-d camera state appended for MF-joint and SUGARL)."""
+    import torch
+    from torch import nn
+
+    class DrqEncoder(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.convs = nn.Sequential(
+                nn.Conv2d(in_channels, depth, 3, stride=2), nn.ReLU(),
+                nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(),
+                nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(),
+                nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(), nn.Flatten())
+            with torch.no_grad():
+                flat = self.convs(torch.zeros(1, in_channels, image_size, image_size)).shape[-1]
+            self.head = nn.Sequential(nn.Linear(flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh())
+            self.out_dim = feature_dim + (3 if with_camera else 0)
+
+        def forward(self, obs):
+            pixels, camera = obs if with_camera else (obs, None)
+            z = self.head(self.convs(pixels))
+            return torch.cat([z, camera], -1) if with_camera else z
+
+    return DrqEncoder()
+
+
+# ----- the agent ---------------------------------------------------------------------------------------
+class DrqAgent:
+    """DrQ / MF-multiview / MF-joint behind the trainer's agent interface."""
+
+    def __init__(self, cfg: DrqConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
+                 device, rng: np.random.Generator, q_heads: int = 1):
+        import torch
+
+        from moser.replay import SequenceReplay
+        from moser.sac import SAC
+
+        self.cfg, self.motor_dim, self.device, self.rng = cfg, motor_dim, device, rng
+        self.sensor_dim = 3 if cfg.joint else 0
+        self.action_dim = motor_dim + self.sensor_dim
+        channels, size = pixel_shape[0], pixel_shape[-1]
+        self.encoder = make_encoder(channels * cfg.frame_stack, cfg.encoder_depth, cfg.feature_dim, size, cfg.joint)
+        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, q_heads=q_heads, device=device)
+        self.replay = SequenceReplay(capacity, pixel_shape, self.action_dim)
+        self.updates = 0
+        self._frames: deque = deque(maxlen=cfg.frame_stack)
+        self._held = np.zeros(self.sensor_dim, np.float32)
+        self._torch = torch
+
+    # ----- acting ---------------------------------------------------------------------------------
+    def _obs_tensor(self, pixels: np.ndarray, camera: np.ndarray | None):
+        """Stacked frames (and camera state) of one step as a batch of one."""
+        torch = self._torch
+        stack = torch.as_tensor(np.concatenate(list(self._frames)), device=self.device).unsqueeze(0).float() / 255.0
+        if not self.cfg.joint:
+            return stack
+        return stack, torch.as_tensor(np.asarray(camera, np.float32), device=self.device).unsqueeze(0)
+
+    def begin_episode(self, obs: dict, training: bool) -> None:
+        """Fill the frame stack with the first frame; in training, store it as an episode start."""
+        self._frames.clear()
+        for _ in range(self.cfg.frame_stack):
+            self._frames.append(obs["pixels"])
+        self._held = np.zeros(self.sensor_dim, np.float32)
+        if training:
+            self.replay.add(obs["pixels"], np.zeros(self.action_dim, np.float32), 0.0, True, np.zeros(3), obs["camera"])
+
+    def begin_evaluation(self, seed: int) -> None:
+        """Evaluation acts with tanh(mean): it draws no random numbers."""
+
+    def act(self, obs: dict, sensor_due: bool, mode: str) -> np.ndarray:
+        """[motor] or, for MF-joint, [motor, sensory]; uniform motor actions and a still camera while seeding."""
+        if mode == "seed":
+            motor = self.rng.uniform(-1, 1, self.motor_dim).astype(np.float32)
+            return np.concatenate([motor, np.zeros(self.sensor_dim, np.float32)])
+        action = self.sac.act(self._obs_tensor(obs["pixels"], obs["camera"]), deterministic=(mode == "eval"))
+        return action.squeeze(0).cpu().numpy().astype(np.float32)
+
+    def observe(self, obs: dict, action: np.ndarray, reward: float, info: dict, training: bool) -> None:
+        """Push the new frame on the stack; in training, store the step."""
+        self._frames.append(obs["pixels"])
+        if training:
+            self.replay.add(obs["pixels"], np.asarray(action, np.float32), reward, False, np.zeros(3), obs["camera"])
+
+    def end_episode(self, obs: dict, training: bool) -> dict[str, float]:
+        """Nothing to close: DrQ learns from the replay only."""
+        return {}
+
+    # ----- learning -------------------------------------------------------------------------------
+    def sample_transitions(self, batch: int) -> dict[str, Any]:
+        """(s, a, r, s') from windows of frame_stack + 1 replay rows, with episode-start padding.
+
+        Returns uint8 stacks (B, stack*C, H, W) for s and s', the camera states, the action and reward
+        of the last row, and weight 0 where the last row starts an episode (no transition there).
+        """
+        L = self.cfg.frame_stack + 1
+        idx = self.replay.sample_indices(batch, L, self.rng)
+        frames = self.replay.pixels[idx]  # (L, B, C, H, W)
+        first = self.replay.is_first[idx]
+        for i in range(1, L):  # frames before an episode's first frame show that first frame
+            starts = first[i] > 0
+            if starts.any():
+                frames[:i, starts] = frames[i, starts][None]
+        stack = lambda rows: np.concatenate(list(rows), axis=1)  # noqa: E731 - (B, stack*C, H, W)
+        camera = self.replay.camera[idx]
+        return {"obs": stack(frames[:-1]), "next_obs": stack(frames[1:]), "camera": camera[-2], "next_camera": camera[-1],
+                "action": self.replay.action[idx[-1]], "reward": self.replay.reward[idx[-1]],
+                "weight": (1.0 - first[-1]).astype(np.float32)}
+
+    def _views(self, pixels, camera, n: int) -> list:
+        views = [random_shift(pixels, self.cfg.image_pad) for _ in range(n)]
+        return [(v, camera) for v in views] if self.cfg.joint else views
+
+    def sac_batch(self, batch: int) -> tuple[dict, list, list]:
+        """A SAC batch on the device with its M views of s and K views of s'."""
+        torch = self._torch
+        t = self.sample_transitions(batch)
+        dev = self.device
+        obs = torch.as_tensor(t["obs"], device=dev).float() / 255.0
+        nxt = torch.as_tensor(t["next_obs"], device=dev).float() / 255.0
+        cam, next_cam = (torch.as_tensor(t[k], device=dev) for k in ("camera", "next_camera"))
+        tensors = {k: torch.as_tensor(t[k], device=dev) for k in ("action", "reward", "weight")}
+        tensors["not_done"] = torch.ones_like(tensors["reward"])  # DMC and Jaco end by time limit only
+        return tensors, self._views(obs, cam, self.cfg.m_critic), self._views(nxt, next_cam, self.cfg.k_target)
+
+    def update(self, batch: dict, obs_views: list, next_views: list) -> dict[str, float]:
+        """One SAC step on a sampled batch (SUGARL adds its reward first)."""
+        return self.sac.update(batch, obs_views, next_views)
+
+    def train(self, updates: int) -> dict[str, float]:
+        """`updates` SAC steps on fresh batches; each scalar is averaged over the steps that report it."""
+        sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
+        for _ in range(updates):
+            batch, obs_views, next_views = self.sac_batch(self.cfg.sac.batch)
+            for k, v in self.update(batch, obs_views, next_views).items():
+                sums[k] = sums.get(k, 0.0) + v
+                counts[k] = counts.get(k, 0) + 1
+            self.updates += 1
+        return {k: v / counts[k] for k, v in sums.items()}
+
+    # ----- checkpointing --------------------------------------------------------------------------
+    def checkpoint(self) -> dict:
+        return {"sac": self.sac.checkpoint(), "updates": self.updates, "replay_rows": self.replay.total}
+
+    def restore(self, state: dict) -> None:
+        self.sac.restore(state["sac"])
+        self.updates = state["updates"]
+
+
+def build_drq(cfg, motor_dim, pixel_shape, capacity, device, rng):
+    """DrQ and MF-multiview (the 6-channel env does the rest): motor actions only."""
+    if cfg.joint:
+        raise ValueError("joint=true is MF-joint (--method mf_joint); DrQ on a fixed view has no sensory action")
+    return DrqAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+
+
+def build_mf_joint(cfg, motor_dim, pixel_shape, capacity, device, rng):
+    """MF-joint: one DrQ actor for [a^m, a^s] on [z_t; c_t]."""
+    if not cfg.joint:
+        raise ValueError("mf_joint needs joint=true (its presets set it)")
+    return DrqAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+
+
+_SMALL = {"total_env_steps": 100_000, "seed_env_steps": 2000, "train_every": 2, "updates_per_train": 1,
+          "eval_every_env_steps": 10_000, "eval_episodes": 5, "render_quality": "fast",
+          "checkpoint_every_env_steps": 10_000, "threads": 1, "replay_capacity": 100_000,
+          "encoder_depth": 16, "sac": {"hidden": 256, "batch": 64}}
+_SMOKE = {"total_env_steps": 1200, "seed_env_steps": 400, "train_every": 10, "updates_per_train": 1,
+          "eval_every_env_steps": 600, "eval_episodes": 1, "render_quality": "fast", "checkpoint_every_env_steps": 400,
+          "threads": 1, "encoder_depth": 8, "feature_dim": 16, "sac": {"hidden": 32, "batch": 8}}
+# paper: DrQ's published settings (baselines.md §2.1) at the paper's 64x64, 1M env steps as MOSER;
+# one update per agent step after 1000 seed agent steps.
+_PAPER = {"train_every": 1, "updates_per_train": 1, "seed_env_steps": 2000, "replay_capacity": 100_000}
+
+DRQ_PRESETS: dict[str, dict[str, Any]] = {"paper": _PAPER, "small": _SMALL, "smoke": _SMOKE}
+MF_JOINT_PRESETS: dict[str, dict[str, Any]] = {name: {**p, "joint": True} for name, p in DRQ_PRESETS.items()}

@@ -1,0 +1,298 @@
+#!/usr/bin/env python
+"""Mutation check of the learning-math tests: plant one plausible bug at a time, run the tests
+that should catch it, and report CAUGHT or MISSED.
+
+Each mutant copies the repository (without .venv, .git, runs, results) to a temporary folder,
+replaces one exact snippet (it must occur exactly once in the file), and runs
+`python -m pytest -q -x -p no:cacheprovider <tests>` there with PYTHONPATH pointing at the copy
+(the baseline checks that the copy's `moser` is the one imported, not the editable install).
+An unmutated baseline over every listed test file runs first and must pass.
+
+    .venv/bin/python scripts/mutants.py                 # baseline + every mutant
+    .venv/bin/python scripts/mutants.py --only lambda_swap sac_max_target
+    .venv/bin/python scripts/mutants.py --list
+    .venv/bin/python scripts/mutants.py --jobs 2
+
+Exit status 0 only if the baseline passes and every mutant is caught. The table also goes to
+results/mutants.txt. To add a mutant, add one M(...) line to MUTANTS.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SKIP_TOP = {".venv", ".git", "runs", "results"}
+SKIP_ANY = {"__pycache__", ".pytest_cache"}
+
+
+@dataclass(frozen=True)
+class M:
+    """One planted bug: replace `original` (exactly once in `file`) by `replacement`."""
+
+    id: str
+    file: str
+    original: str
+    replacement: str
+    tests: str
+    """Space-separated test files or node ids that must fail."""
+    what: str
+
+
+RS = "tests/test_math_returns_sac.py"
+WM = "tests/test_math_world_model.py"
+IN = "tests/test_math_intrinsic.py"
+MO = "tests/test_math_motor.py"
+RMC = "tests/test_math_replay_mine_camera.py"
+BL = "tests/test_moser_blocks.py"
+TR = "tests/test_moser_train.py"
+DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
+
+MUTANTS: list[M] = [
+    # --- lambda-returns (motor.py)
+    M("lambda_swap", "moser/motor.py", "(1 - lam) * value[t + 1] + lam * last", "lam * value[t + 1] + (1 - lam) * last", RS, "lambda and 1-lambda swapped"),
+    M("lambda_bootstrap_vt", "moser/motor.py", "(1 - lam) * value[t + 1]", "(1 - lam) * value[t]", RS, "bootstrap from V(s_t) instead of V(s_t+1)"),
+    M("lambda_not_reversed", "moser/motor.py", "return torch.stack(out[::-1])", "return torch.stack(out)", RS, "returns left in reversed time order"),
+    # --- SAC (sac.py; the sensory policy is moser.sensory_sac.SensorySAC on top of it)
+    M("sac_no_entropy_target", "moser/sac.py", " - self.log_alpha.exp() * next_logp", "", RS, "entropy term dropped from the soft target"),
+    M("sac_max_twins", "moser/sac.py", "return torch.min(nets[0](sa), nets[1](sa))", "return torch.max(nets[0](sa), nets[1](sa))", RS, "max of twin critics instead of min"),
+    M("sac_not_done_ignored", "moser/sac.py", "reward + not_done * self.cfg.gamma *", "reward + self.cfg.gamma *", RS, "terminals bootstrap anyway"),
+    M("sac_alpha_sign", "moser/sac.py", "(-logp.detach() - self.target_entropy)", "(logp.detach() + self.target_entropy)", RS, "temperature loss sign flipped"),
+    M("sac_polyak_reversed", "moser/sac.py", "tp.lerp_(p, self.cfg.tau)", "tp.lerp_(p, 1 - self.cfg.tau)", RS, "Polyak with 1-tau"),
+    M("sac_polyak_online", "moser/sac.py", "tp.lerp_(p, self.cfg.tau)", "p.lerp_(tp, self.cfg.tau)", RS, "online critics pulled to the targets"),
+    M("sac_tanh_sign", "moser/sac.py", "return log_prob - (2 *", "return log_prob + (2 *", RS, "tanh log-det correction sign flipped"),
+    # --- intrinsic rewards (intrinsic.py)
+    M("amim_prior", "moser/intrinsic.py", "post_h = categorical_entropy(post_logits).mean()", "post_h = categorical_entropy(prior_logits).mean()", IN, "AMIM from the prior entropy"),
+    M("amim_args_swapped", "moser/intrinsic.py", "amim_reward(torch.cat(self.post_logits), torch.cat(self.prior_logits)", "amim_reward(torch.cat(self.prior_logits), torch.cat(self.post_logits)", IN, "the block feeds the prior as posterior"),
+    M("nfp_zero_cond", "moser/intrinsic.py", "cond = torch.cat(self.conditions) if", "cond = torch.zeros_like(torch.cat(self.conditions)) if", IN, "NFP decoded with a zero view condition"),
+    M("frm_sign", "moser/intrinsic.py", "return world_model.predict_reward(feat).mean()", "return -world_model.predict_reward(feat).mean()", IN, "FRM sign flipped"),
+    M("weights_swapped", "moser/intrinsic.py", 'cfg.amim * terms.get("amim", 0.0)', 'cfg.nfp * terms.get("amim", 0.0)', IN, "AMIM weighted by the NFP weight"),
+    M("settle_count_lost", "moser/intrinsic.py", "self.scored += len(self.feats)", "self.scored += 0", IN, "settled frames dropped from the block's mean"),
+    M("gauss_no_constant", "moser/nets.py", "return -0.5 * sq - 0.5 * LOG_2PI * mean.shape[-3:].numel()", "return -0.5 * sq", f"{IN} {WM}", "Gaussian log-likelihood without its constant"),
+    M("preprocess_no_shift", "moser/nets.py", "pixels.float() / 255.0 - 0.5", "pixels.float() / 255.0", f"{IN} {WM}", "pixels not centred to [-0.5, 0.5]"),
+    # --- world model (world_model.py, rssm.py)
+    M("kl_call_flipped", "moser/world_model.py", 'balanced_kl(post["logits"], prior["logits"],', 'balanced_kl(prior["logits"], post["logits"],', WM, "KL(prior||post) at the call site"),
+    M("kl_balance_inverted", "moser/world_model.py", "self.cfg.kl_balance, self.cfg.free_nats", "1 - self.cfg.kl_balance, self.cfg.free_nats", WM, "1-balance passed at the call site"),
+    M("kl_balance_inside", "moser/rssm.py", "return balance * to_prior + (1 - balance) * to_post", "return balance * to_post + (1 - balance) * to_prior", WM, "balance applied to the posterior side"),
+    M("kl_direction", "moser/rssm.py", "return (lp.exp() * (lp - rp)).sum(-1).sum(-1)", "return (rp.exp() * (rp - lp)).sum(-1).sum(-1)", WM, "categorical KL computed the wrong way round"),
+    M("rssm_no_reset", "moser/rssm.py", "keep = (1.0 - is_first.float()).unsqueeze(-1)", "keep = torch.ones_like(is_first.float()).unsqueeze(-1)", WM, "no state reset at is_first"),
+    M("rssm_action_kept", "moser/rssm.py", "action = action * keep", "action = action", WM, "previous action not zeroed at is_first"),
+    M("reward_mask_dropped", "moser/world_model.py", "valid = 1.0 - batch.is_first.float()", "valid = torch.ones_like(batch.is_first.float())", WM, "first-step rewards not masked"),
+    # --- motor actor-critic (motor.py)
+    M("actor_loss_sign", "moser/motor.py", "actor_loss = -(weight * returns).mean()", "actor_loss = (weight * returns).mean()", MO, "actor descends the return"),
+    M("no_actor_step", "moser/motor.py", "self.actor_opt.step()", "pass  # self.actor_opt.step()", MO, "actor optimiser step commented out"),
+    M("frozen_noop", "moser/motor.py", "p.requires_grad_(False)", "pass", MO, "frozen() leaves parameter grads on"),
+    M("critic_unweighted", "moser/motor.py", "critic_loss = 0.5 * (weight * (", "critic_loss = 0.5 * ((", MO, "critic loss without the gamma^t weights"),
+    # --- MINE (mine.py)
+    M("mine_train_bound", "moser/mine.py", "j, m = _scores(net, xt[te], yt[te],", "j, m = _scores(net, xt[tr], yt[tr],", RMC, "reported MI is the training-split bound"),
+    M("mine_no_bias_correction", "moser/mine.py", "loss = -(tj.mean() - torch.exp(lse - log_ema))", "loss = -(tj.mean() - lse)", RMC, "plain minibatch DV gradient"),
+    M("mine_ema_weights_swapped", "moser/mine.py", "math.log1p(-cfg.ema_rate) + log_ema, math.log(cfg.ema_rate) + cur", "math.log(cfg.ema_rate) + log_ema, math.log1p(-cfg.ema_rate) + cur", RMC, "EMA mixes old and new the wrong way"),
+    # --- replay (replay.py)
+    M("replay_start_short", "moser/replay.py", "self.size - length + 1", "self.size - length", RMC, "newest valid start never sampled"),
+    M("replay_start_long", "moser/replay.py", "self.size - length + 1", "self.size - length + 2", RMC, "windows run over the write position"),
+    M("replay_oldest_off", "moser/replay.py", "oldest = self.total - self.size", "oldest = self.total - self.size + 1", RMC, "oldest valid start never sampled"),
+    M("replay_condition_not_reloaded", "moser/replay.py", "getattr(self, key)[i] = arr[j]", 'if key != "condition": getattr(self, key)[i] = arr[j]', RMC, "condition column not restored by load"),
+    # --- camera (envs/camera.py)
+    M("camera_upper_exclusive", "moser/envs/camera.py", "np.any(new > hi)", "np.any(new >= hi)", RMC, "upper pose bound treated as exclusive"),
+    M("camera_lower_exclusive", "moser/envs/camera.py", "np.any(new < lo)", "np.any(new <= lo)", RMC, "lower pose bound treated as exclusive"),
+    # --- sensory blocks and evaluation (agent.py, envs/camera_env.py)
+    M("block_first_frame_dropped", "moser/agent.py", "        if block is not None:\n", '        if block is not None and not info.get("sensor_applied"):\n', BL, "a block misses the frame its action produced (shifted alignment)"),
+    M("block_not_settled_before_training", "moser/agent.py", "self._block.settle(self.wm, self.cfg.intrinsic)", "pass", BL, "an open block is scored by the model trained after it"),
+    M("eval_posterior_global_rng", "moser/agent.py", "generator=None if training else self._eval_generator)", "generator=None)", BL, "evaluation samples posteriors from the global torch RNG"),
+    M("eval_motor_global_rng", "moser/agent.py", '(mode == "eval"), generator=self._eval_generator)', '(mode == "eval"))', BL, "evaluation's motor mode samples from the global torch RNG"),
+    M("condition_rejected_delta", "moser/agent.py", 'info.get("sensor_delta", action[self.motor_dim:])', "action[self.motor_dim:]", BL, "decoder conditioned on the rejected a^s after a reset"),
+    M("env_delta_is_the_request", "moser/envs/camera_env.py", "delta = ((self._cam.pose - before) / self._cam.scale).astype(np.float32)", "delta = a[self.motor_dim:].astype(np.float32)", "tests/test_envs.py::test_out_of_bounds_resets_to_start_pose_by_default", "env reports the requested, not the applied, view change"),
+    # --- run directory and resume (replay.py, sensory_sac.py, agent.py, trainer.py)
+    M("capacity_no_reset_rows", "moser/replay.py", "return episodes * (episode_steps + 1)", "return episodes * episode_steps", f"{TR}::test_replay_capacity_counts_every_episode_reset_row", "replay capacity ignores the reset row of each episode"),
+    M("sensory_replay_not_restored", "moser/sensory_sac.py", '        self.replay.load_state_dict(state["replay"])', "        pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume leaves the sensory replay empty"),
+    M("wm_optimiser_not_restored", "moser/agent.py", 'self.wm.optimizer.load_state_dict(state["wm_opt"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume starts the world model's Adam afresh"),
+    M("torch_rng_not_restored", "moser/trainer.py", 'torch.set_rng_state(state["torch_rng"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume does not restore the torch RNG"),
+    M("resume_from_scratch", "moser/trainer.py", 'ckpt_path = self.run_dir / "checkpoint.pt"', 'ckpt_path = self.run_dir / "no-checkpoint.pt"', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
+    # --- DrQ and SUGARL (baselines/drq.py, baselines/sugarl.py, sac.py)
+    M("drq_shift_range_short", "baselines/drq.py", "oy = torch.randint(0, 2 * pad + 1,", "oy = torch.randint(0, 2 * pad,", DQ, "vertical shifts never reach +pad"),
+    M("drq_k_not_averaged", "moser/sac.py", "return torch.stack(targets).mean(0)", "return targets[0]", DQ, "soft target from the first of the K views only"),
+    M("drq_m_first_view_only", "moser/sac.py", "for obs in obs_views:", "for obs in obs_views[:1]:", DQ, "critic loss on the first of the M views only"),
+    M("drq_stack_no_padding", "baselines/drq.py", "for i in range(1, L):", "for i in range(2, L):", DQ, "frame stacks reach into the previous episode"),
+    M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),
+    M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(nets[0](sa), nets[1](sa)).sum(-1)", "return torch.min(nets[0](sa).sum(-1), nets[1](sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
+]
+
+
+def _ignore(directory: str, names: list[str]) -> set[str]:
+    skip = {n for n in names if n in SKIP_ANY}
+    if Path(directory).resolve() == ROOT:
+        skip |= {n for n in names if n in SKIP_TOP}
+    return skip
+
+
+def _copy_repo(dest: Path) -> Path:
+    repo = dest / "repo"
+    shutil.copytree(ROOT, repo, ignore=_ignore, symlinks=True)
+    return repo
+
+
+def _check_snippet(m: M) -> str | None:
+    """None if `original` occurs exactly once in the working tree's file, else the reason."""
+    path = ROOT / m.file
+    if not path.exists():
+        return f"{m.file} does not exist"
+    n = path.read_text().count(m.original)
+    return None if n == 1 else f"snippet found {n} times in {m.file}: {m.original!r}"
+
+
+def _env(repo: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(repo)
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    env.setdefault("OMP_NUM_THREADS", "1")
+    env.setdefault("MUJOCO_GL", "egl")
+    return env
+
+
+def _pytest(repo: Path, tests: list[str], python: str, timeout: float) -> tuple[int | None, str, float]:
+    cmd = [python, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *tests]
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, cwd=repo, env=_env(repo), capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired as err:
+        out = (err.stdout or b"").decode() if isinstance(err.stdout, bytes) else (err.stdout or "")
+        return None, out, time.perf_counter() - t0
+    return proc.returncode, proc.stdout + proc.stderr, time.perf_counter() - t0
+
+
+def _last_line(text: str) -> str:
+    lines = [ln for ln in text.strip().splitlines() if ln.strip()]
+    return lines[-1][:110] if lines else ""
+
+
+def _failed(text: str) -> str:
+    """The first failing or erroring test node id in pytest's short summary (without -x, all)."""
+    for ln in text.splitlines():
+        if ln.startswith(("FAILED ", "ERROR ")):
+            return ln.split(" ", 1)[1].split(" - ", 1)[0]
+    return _last_line(text)
+
+
+def run_baseline(tests: list[str], python: str, timeout: float) -> tuple[bool, str]:
+    with tempfile.TemporaryDirectory(prefix="mutant_base_") as tmp:
+        repo = _copy_repo(Path(tmp))
+        probe = subprocess.run([python, "-c", "import moser; print(moser.__file__)"], cwd=repo, env=_env(repo),
+                               capture_output=True, text=True)
+        where = probe.stdout.strip()
+        print(f"[baseline] moser imported from {where or probe.stderr.strip()}", flush=True)
+        if probe.returncode != 0 or not Path(where).resolve().is_relative_to(repo.resolve()):
+            return False, f"the copy's moser is not the one imported ({where!r}); mutants would test the original"
+        rc, out, wall = _pytest(repo, tests, python, timeout)
+        ok = rc == 0
+        print(f"[baseline] {'PASS' if ok else 'FAIL'} in {wall:.1f} s: {_last_line(out)}", flush=True)
+        if not ok:
+            print(out[-4000:], flush=True)
+        return ok, f"{'PASS' if ok else 'FAIL'} ({wall:.1f} s) {_last_line(out)}"
+
+
+def run_mutant(m: M, python: str, timeout: float) -> tuple[str, float, str]:
+    """(status, seconds, detail) with status CAUGHT, MISSED, TIMEOUT, BAD-SNIPPET or NO-TESTS."""
+    bad = _check_snippet(m)
+    if bad:
+        return "BAD-SNIPPET", 0.0, bad
+    with tempfile.TemporaryDirectory(prefix=f"mutant_{m.id}_") as tmp:
+        repo = _copy_repo(Path(tmp))
+        path = repo / m.file
+        text = path.read_text()
+        if text.count(m.original) != 1:
+            return "BAD-SNIPPET", 0.0, f"snippet changed while copying {m.file}"
+        path.write_text(text.replace(m.original, m.replacement))
+        rc, out, wall = _pytest(repo, m.tests.split(), python, timeout)
+    if rc is None:
+        return "TIMEOUT", wall, f"no result within {timeout:.0f} s"
+    if rc == 0:
+        return "MISSED", wall, _last_line(out)
+    if rc == 5:
+        return "NO-TESTS", wall, _last_line(out)
+    return "CAUGHT", wall, _failed(out) if rc == 1 else f"pytest exit {rc}: {_last_line(out)}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--only", nargs="+", metavar="ID", help="run only these mutants")
+    p.add_argument("--list", action="store_true", help="list the mutants and exit")
+    p.add_argument("--jobs", type=int, default=1, help="mutants run in parallel (default 1)")
+    p.add_argument("--timeout", type=float, default=300.0, help="seconds per pytest run (default 300)")
+    p.add_argument("--python", default=sys.executable, help="interpreter to run pytest with")
+    p.add_argument("--no-baseline", action="store_true", help="skip the unmutated baseline run")
+    p.add_argument("--out", default=str(ROOT / "results" / "mutants.txt"), help="where the table is written")
+    a = p.parse_args(argv)
+
+    ids = [m.id for m in MUTANTS]
+    dupes = {i for i in ids if ids.count(i) > 1}
+    if dupes:
+        print(f"error: duplicate mutant ids {sorted(dupes)}", file=sys.stderr)
+        return 2
+    if a.list:
+        for m in MUTANTS:
+            print(f"{m.id:32s} {m.file:24s} {m.what}  [{m.tests}]")
+        return 0
+    chosen = MUTANTS
+    if a.only:
+        unknown = sorted(set(a.only) - set(ids))
+        if unknown:
+            print(f"error: unknown mutant ids {unknown}; see --list", file=sys.stderr)
+            return 2
+        chosen = [m for m in MUTANTS if m.id in set(a.only)]
+
+    bad = [(m.id, r) for m in chosen if (r := _check_snippet(m))]
+    for mid, reason in bad:
+        print(f"ERROR: mutant {mid}: {reason}", file=sys.stderr, flush=True)
+
+    t0 = time.perf_counter()
+    base_ok, base_detail = True, "skipped"
+    if not a.no_baseline:
+        tests = sorted({t for m in chosen for t in m.tests.split()})
+        base_ok, base_detail = run_baseline(tests, a.python, a.timeout)
+        if not base_ok:
+            print("baseline failed: mutants not run", file=sys.stderr)
+            _write_table(a.out, base_detail, [], time.perf_counter() - t0)
+            return 1
+
+    results: dict[str, tuple[str, float, str]] = {}
+
+    def one(m: M):
+        res = run_mutant(m, a.python, a.timeout)
+        print(f"{m.id:32s} {res[0]:11s} {res[1]:6.1f} s  {res[2]}", flush=True)
+        return m.id, res
+
+    with ThreadPoolExecutor(max_workers=max(1, a.jobs)) as pool:
+        for mid, res in pool.map(one, chosen):
+            results[mid] = res
+    rows = [(m, *results[m.id]) for m in chosen]
+    table = _write_table(a.out, base_detail, rows, time.perf_counter() - t0)
+    print("\n" + table)
+    failed = [m.id for m, status, *_ in rows if status != "CAUGHT"]
+    if failed:
+        print(f"NOT CAUGHT: {' '.join(failed)}", file=sys.stderr)
+    return 0 if base_ok and not failed else 1
+
+
+def _write_table(out: str, base_detail: str, rows, wall: float) -> str:
+    caught = sum(status == "CAUGHT" for _, status, *_ in rows)
+    lines = [f"# scripts/mutants.py, {time.strftime('%Y-%m-%d %H:%M:%S')}, {wall:.0f} s",
+             f"baseline: {base_detail}", f"caught {caught}/{len(rows)}", "",
+             f"{'id':32s} {'status':11s} {'secs':>6s}  {'file':24s} {'what':46s} caught by / detail"]
+    for m, status, secs, detail in rows:
+        lines.append(f"{m.id:32s} {status:11s} {secs:6.1f}  {m.file:24s} {m.what:46s} {detail}")
+    table = "\n".join(lines) + "\n"
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(table)
+    return table
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""The baselines as agents of the one trainer: each method's real entry point on its smoke preset,
+kill -9 and resume, multi-view shapes, fixed cameras, and bad names and poses refused."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from moser.config import ConfigError
+from reproduce.registry import METHODS, method_config
+from reproduce.train import main as train_main
+from runtools import check_kill_and_resume, rows, run_train
+
+POSE = (2.5, 80.0, -30.0)  # a legal walker pose that is not the start pose
+DREAMER = ["--method", "dreamerv2", "--task", "walker_walk", "--preset", "smoke", "--seed", "1",
+           f"camera.pose={','.join(map(str, POSE))}"]
+
+
+@pytest.fixture(scope="module")
+def dreamer_run(tmp_path_factory) -> Path:
+    run = tmp_path_factory.mktemp("dreamer") / "run"
+    run_train(*DREAMER, "--run-dir", str(run))
+    return run
+
+
+def test_dreamerv2_trains_on_the_fixed_pose_it_was_given(dreamer_run: Path):
+    cfg = json.loads((dreamer_run / "config.json").read_text())
+    assert cfg["camera"]["pose"] == list(POSE) and "sensory" not in cfg and cfg["model"]["condition"] == "none"
+    evals = rows(dreamer_run / "eval.csv")
+    assert [int(r["step"]) for r in evals] == [0, 1000, 2000]
+    for r in evals:  # the camera never moves from the given pose
+        assert [float(r[f"camera_{a}"]) for a in ("d", "az", "el")] == pytest.approx(POSE)
+    train = rows(dreamer_run / "train.csv")
+    assert int(train[-1]["updates"]) > 0 and float(train[-1]["model_loss"]) > 0 and train[-1]["sensor_alpha"] == ""
+
+
+def test_dreamerv2_resumes_after_kill(dreamer_run: Path, tmp_path: Path):
+    check_kill_and_resume(DREAMER, tmp_path / "run", dreamer_run, "1,000")
+
+
+@pytest.mark.parametrize("method", [m for m in METHODS if m not in ("moser", "dreamerv2", "drq")])
+def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
+    run = tmp_path / "run"
+    run_train("--method", method, "--task", "walker_walk", "--preset", "smoke", "--run-dir", str(run))
+    for name in ("config.json", "env.json", "train.csv", "eval.csv", "checkpoint.pt", "DONE"):
+        assert (run / name).exists(), name
+    evals = rows(run / "eval.csv")
+    assert [int(r["step"]) for r in evals] == [0, 1000, 2000] and all(np.isfinite(float(r["return"])) for r in evals)
+    assert int(rows(run / "train.csv")[-1]["updates"]) > 0
+    if METHODS[method].env_variant == "active":  # the sensory policy moves the camera in evaluation
+        assert any(abs(float(r["final_camera_d"]) - 3.0) > 1e-3 for r in evals)
+    if METHODS[method].env_variant == "multiview":
+        chunk = sorted((run / "replay").glob("chunk_*.npz"))[0]
+        with np.load(chunk) as data:
+            assert data["pixels"].shape[1:] == (6, 64, 64)  # two 3-channel views stacked
+
+
+def test_multiview_world_model_reads_and_writes_six_channels():
+    from baselines.dreamer import build_dreamer
+
+    cfg = method_config("mb_multiview", "smoke")
+    agent = build_dreamer(cfg, 6, (6, 64, 64), 20, torch.device("cpu"), np.random.default_rng(0))
+    assert agent.sensory is None
+    assert agent.wm.encoder.convs[0].in_channels == 6
+    feat = torch.zeros(2, agent.wm.rssm.feat_size)
+    assert agent.wm.decode(feat, None).shape == (2, 6, 64, 64)
+
+
+def test_mb_free_rewards_its_sensory_policy_with_the_env_reward():
+    cfg = method_config("mb_free", "smoke")
+    assert cfg.intrinsic.source == "env" and cfg.model.condition == "none"
+    with pytest.raises(ConfigError, match="needs a sensory policy"):
+        method_config("dreamerv2", "smoke", ["model.condition=action"])
+
+
+def test_bad_method_and_bad_pose_are_refused(tmp_path: Path, capsys):
+    assert train_main(["--method", "dreamer", "--preset", "smoke", "--run-dir", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown method 'dreamer'" in err and "moser, dreamerv2" in err
+    assert train_main(["--method", "dreamerv2", "--preset", "smoke", "--run-dir", str(tmp_path / "b"),
+                       "camera.pose=50,90,-45"]) == 2
+    assert "outside the bounds" in capsys.readouterr().err
+    assert train_main(["--method", "dreamerv2", "--preset", "turbo", "--run-dir", str(tmp_path / "c")]) == 2
+    assert "dreamerv2-official" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match="not both"):
+        method_config("dreamerv2", "smoke", ["camera.mjcf=1", "camera.pose=3,90,-45"])
+
+
+def test_camera_from_a_finished_moser_run(tmp_path: Path):
+    source = tmp_path / "moser_run"
+    source.mkdir()
+    (source / "eval.csv").write_text("step,return,final_camera_d,final_camera_az,final_camera_el\n"
+                                     "0,1.0,3,90,-45\n10000,5.0,1.75,93.5,-52.25\n")
+    with pytest.raises(ConfigError, match="not a finished run"):
+        method_config("dreamerv2", "smoke", [f"camera.from_run={source}"])
+    (source / "DONE").write_text("10000\n")
+    cfg = method_config("dreamerv2", "smoke", [f"camera.from_run={source}"])
+    assert cfg.camera.pose == (1.75, 93.5, -52.25)  # the final evaluation's camera
