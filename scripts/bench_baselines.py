@@ -1,0 +1,107 @@
+"""Benchmark: every registered method's cost on this machine, measured in one process (not a test).
+
+For each method and preset: seconds per training update (the method's own `train(1)` on one
+batch) and collection throughput (env step + the agent's acting), with the preset's update
+schedule folded into env steps per second of the whole loop and the hours its budget projects to.
+All methods are timed in the same run, interleaved, so their ratios hold on a noisy machine.
+Saves results/bench/baselines.json.
+
+    python scripts/bench_baselines.py [--presets small paper] [--methods moser drq] [--updates 3] [--steps 200]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from moser.envs import make_env
+from moser.replay import rows_for_budget
+from reproduce.registry import METHODS, get_method, load, method_config
+
+
+def build(method: str, preset: str, task: str):
+    """(config, env, agent) for one method at one preset, on the CPU."""
+    spec = get_method(method)
+    cfg = method_config(method, preset, task=task)
+    kwargs = {"render_quality": cfg.render_quality}
+    env = make_env(task, spec.env_variant, seed=0, **kwargs)
+    shape = tuple(env.observation_space["pixels"].shape)
+    capacity = min(rows_for_budget(20_000, env.task.episode_steps, env.task.action_repeat), cfg.replay_capacity)
+    agent = load(spec.agent)(cfg, env.motor_dim, shape, capacity, torch.device("cpu"), np.random.default_rng(0))
+    return cfg, env, agent
+
+
+def collect(env, agent, steps: int) -> float:
+    """Seconds per agent step of env.step + acting + observing (after a short warm-up)."""
+    obs, _ = env.reset(seed=0)
+    agent.begin_episode(obs, training=True)
+    t0 = None
+    for i in range(steps + 10):
+        if i == 10:
+            t0 = time.perf_counter()
+        action = agent.act(obs, env.sensor_due, "train")
+        obs, reward, terminated, truncated, info = env.step(action)
+        agent.observe(obs, action, reward, info, training=True)
+        if terminated or truncated:
+            agent.end_episode(obs, True)
+            obs, _ = env.reset()
+            agent.begin_episode(obs, training=True)
+    return (time.perf_counter() - t0) / steps
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--presets", nargs="+", default=["small", "paper"])
+    p.add_argument("--methods", nargs="+", default=list(METHODS))
+    p.add_argument("--task", default="walker_walk")
+    p.add_argument("--updates", type=int, default=3)
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--out", default="results/bench/baselines.json")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    results = []
+    for preset in args.presets:
+        built = {m: build(m, preset, args.task) for m in args.methods}
+        collect_s = {m: collect(env, agent, args.steps) for m, (_, env, agent) in built.items()}
+        for _, env, agent in built.values():
+            env.close()
+        times: dict[str, list[float]] = {m: [] for m in built}
+        for m, (_, _, agent) in built.items():
+            agent.train(1)  # warm-up (first-call allocations)
+        for _ in range(args.updates):  # interleaved repetitions: load changes hit every method alike
+            for m, (_, _, agent) in built.items():
+                t = time.perf_counter()
+                agent.train(1)
+                times[m].append(time.perf_counter() - t)
+        for m, (cfg, env, _) in built.items():
+            per_update = statistics.median(times[m])
+            agent_steps_per_update = cfg.train_every / max(1, cfg.updates_per_train)
+            loop = collect_s[m] + per_update / agent_steps_per_update
+            row = {"method": m, "preset": preset, "task": args.task, "threads": args.threads,
+                   "s_per_update_median": per_update, "s_per_update_all": times[m],
+                   "collect_ms_per_agent_step": 1000 * collect_s[m],
+                   "training_loop_env_steps_per_s": env.task.action_repeat / loop,
+                   "total_env_steps": cfg.total_env_steps,
+                   "projected_cpu_hours": cfg.total_env_steps / (env.task.action_repeat / loop) / 3600}
+            results.append(row)
+            print(f"{preset:>6} {m:<13} update {per_update:8.3f} s | collect {1000 * collect_s[m]:6.1f} ms/agent step | "
+                  f"loop {row['training_loop_env_steps_per_s']:7.1f} env steps/s | budget {row['projected_cpu_hours']:8.1f} CPU h",
+                  flush=True)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"machine": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
+            "load_avg": os.getloadavg(), "torch": torch.__version__, "time": time.strftime("%Y-%m-%d %H:%M")}
+    out.write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
