@@ -12,7 +12,6 @@ its checkpoint).
 """
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 import psutil
 import torch
 
+from moser.rundir import atomic_savez
 from moser.world_model import Batch
 
 _CHUNK = re.compile(r"chunk_(\d{10})_(\d{10})\.npz$")
@@ -121,12 +121,7 @@ class SequenceReplay:
             return
         rows = self.last(self.total - start)
         path = directory / f"chunk_{start:010d}_{self.total:010d}.npz"
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **rows)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        atomic_savez(path, **rows)
         self.flushed = self.total
 
     def load(self, directory: str | Path, rows: int) -> None:

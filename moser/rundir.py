@@ -19,22 +19,37 @@ import os
 import platform
 import subprocess
 import sys
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO, Iterator
 
+import numpy as np
 import torch
+
+
+@contextmanager
+def _atomic_open(path: str | Path) -> Iterator[BinaryIO]:
+    """A binary file whose contents replace `path` when the block ends (tmp + fsync + rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write `data` to `path` so that readers see the old file or the new one, never a mix."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    with _atomic_open(path) as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+
+
+def atomic_savez(path: str | Path, **arrays: np.ndarray) -> None:
+    """np.savez into `path` atomically, streamed to the file (no second copy in memory)."""
+    with _atomic_open(path) as fh:
+        np.savez(fh, **arrays)
 
 
 def atomic_write_csv(path: str | Path, fieldnames: list[str], rows: list[dict[str, Any]]) -> None:

@@ -50,7 +50,7 @@ class Fig1Profile:
     name: str
     """Preset name; part of the run-directory path."""
     teacher: Any
-    """SacConfig of the state-based teacher (shared by every viewpoint and seed)."""
+    """TeacherConfig of the state-based SAC teacher (shared by every viewpoint and seed)."""
     student: Any
     """StudentConfig of the DAgger pixel student."""
     mine: Any
@@ -82,13 +82,13 @@ class Fig1Profile:
 
 def _profiles() -> dict[str, Fig1Profile]:
     from moser.mine import MineConfig
-    from reproduce.fig1_policy import SacConfig, StudentConfig
+    from reproduce.fig1_policy import StudentConfig, TeacherConfig
 
     return {
         "smoke": Fig1Profile(
             name="smoke",
-            teacher=SacConfig(total_steps=600, start_steps=300, batch_size=64, hidden=64, checkpoint_every=300,
-                              eval_episodes=1),
+            teacher=TeacherConfig(total_steps=600, start_steps=300, batch_size=64, hidden=64, checkpoint_every=300,
+                                  eval_episodes=1),
             student=StudentConfig(iterations=2, steps_per_iteration=60, grad_steps_per_iteration=10, batch_size=16,
                                   max_episode_steps=100),
             mine=MineConfig(steps=40, batch_size=32, lr=3e-4, eval_every=20, bootstrap=50, eval_permutations=4,
@@ -97,15 +97,15 @@ def _profiles() -> dict[str, Fig1Profile]:
             description="every stage end to end in about a minute on a CPU; nothing is expected to learn"),
         "small": Fig1Profile(
             name="small",
-            teacher=SacConfig(),
+            teacher=TeacherConfig(),
             student=StudentConfig(),
             mine=MineConfig(steps=1500, batch_size=128, lr=3e-4, eval_every=100, weight_decay=1e-4, t_bound=5.0),
             test_episodes=5, mi_min_samples=8000, mi_max_episodes=60, fast_render=True,
             description="100k-step SAC teacher, 8k-frame DAgger students, 1.5k MINE steps: shows the trend on a CPU"),
         "paper": Fig1Profile(
             name="paper",
-            teacher=SacConfig(total_steps=1_000_000, start_steps=10_000, batch_size=256, hidden=256,
-                              checkpoint_every=50_000, eval_episodes=10),
+            teacher=TeacherConfig(total_steps=1_000_000, start_steps=10_000, batch_size=256, hidden=256,
+                                  checkpoint_every=50_000, eval_episodes=10),
             student=StudentConfig(iterations=20, steps_per_iteration=10_000, grad_steps_per_iteration=5_000,
                                   batch_size=256),
             mine=MineConfig(steps=20_000, batch_size=256, lr=2e-4, eval_every=500, weight_decay=1e-4, t_bound=5.0),

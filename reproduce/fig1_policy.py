@@ -1,9 +1,9 @@
 """The cheaper Fig. 1 policy: a state-based SAC teacher, distilled into a pixel student by DAgger.
 
 The paper trains one pixel policy per viewpoint with RL for 1M steps. That is GPU work, so Fig. 1
-here trains a state-based SAC teacher once (on the 17-d Walker2d observation; shared by all
-viewpoints and seeds, cached), then, per viewpoint, a pixel student (frame-stacked 64x64 images
-of that viewpoint only) by DAgger: roll out a teacher/student mixture, label every visited frame
+here trains a state-based SAC teacher (moser.sac.SAC) once (on the 17-d Walker2d observation;
+shared by all viewpoints and seeds, cached), then, per viewpoint, a pixel student (frame-stacked
+64x64 images of that viewpoint only) by DAgger: roll out a teacher/student mixture, label every visited frame
 with the teacher's action, fit the student by regression, repeat. The student sees nothing but
 pixels, so its test return reflects how much of the state the viewpoint reveals.
 
@@ -13,8 +13,6 @@ killed run resumes from the last finished chunk.
 from __future__ import annotations
 
 import json
-import math
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -25,22 +23,21 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from moser.rundir import atomic_torch_save, atomic_write_json
+from moser.config import SacConfig
+from moser.rundir import atomic_savez, atomic_torch_save, atomic_write_json
+from moser.sac import SAC
 from moser.trainer import resolve_device
 from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
 
 Log = Callable[[str], None]
 
-
-def _atomic_savez(path: Path, **arrays: np.ndarray) -> None:
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    os.replace(tmp, path)
+TEACHER_FORMAT = 2
+"""Version of the stored teacher files: 2 is moser.sac.SAC; 1 (fig1's own SAC, no version) is refused."""
 
 
 # ============================================================================ teacher: SAC
 @dataclass(frozen=True)
-class SacConfig:
+class TeacherConfig:
     """State-based SAC teacher on Walker2d-v5 (one per profile, shared by every viewpoint)."""
 
     total_steps: int = 100_000
@@ -64,65 +61,27 @@ class SacConfig:
     seed: int = 0
     """Teacher seed (the same teacher serves every student seed)."""
 
-
-def _mlp(d_in: int, hidden: int, d_out: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(d_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
-                         nn.Linear(hidden, d_out))
-
-
-class SacActor(nn.Module):
-    """Tanh-squashed Gaussian policy on the 17-d state."""
-
-    def __init__(self, hidden: int) -> None:
-        super().__init__()
-        self.net = _mlp(STATE_DIM, hidden, 2 * ACTION_DIM)
-
-    def forward(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mu, log_std = self.net(s).chunk(2, -1)
-        return mu, log_std.clamp(-5.0, 2.0)
-
-    def sample(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mu, log_std = self(s)
-        std = log_std.exp()
-        u = mu + std * torch.randn_like(mu)
-        a = torch.tanh(u)
-        # log N(u) minus the tanh Jacobian (numerically stable form)
-        logp = (-0.5 * ((u - mu) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
-        logp = logp - (2 * (math.log(2.0) - u - F.softplus(-2 * u))).sum(-1)
-        return a, logp
-
-    @torch.no_grad()
-    def act(self, s: np.ndarray) -> np.ndarray:
-        """Deterministic action tanh(mean) for a batch or a single state."""
-        p = next(self.parameters())
-        st = torch.as_tensor(s, dtype=torch.float32, device=p.device)
-        return torch.tanh(self(st)[0]).cpu().numpy()
+    def sac_config(self) -> SacConfig:
+        """The moser.sac.SAC settings of this teacher: temperature starts at 1, target entropy -|A|."""
+        # log_std in [-5, 2] as fig1's former SAC had it, reached by tanh rescaling (moser.sac) instead of clamping.
+        return SacConfig(hidden=self.hidden, layers=2, batch=self.batch_size, actor_lr=self.lr, critic_lr=self.lr,
+                         alpha_lr=self.lr, init_alpha=1.0, target_entropy=None, tau=self.tau, gamma=self.gamma,
+                         log_std_min=-5.0, log_std_max=2.0)
 
 
-class TwinQ(nn.Module):
-    """Two Q networks evaluated as one batched ensemble (fewer small ops: CPU-bound on Python)."""
+class Teacher(SAC):
+    """moser.sac.SAC on the 17-d Walker2d state."""
 
-    def __init__(self, hidden: int, n: int = 2) -> None:
-        super().__init__()
-        dims = [STATE_DIM + ACTION_DIM, hidden, hidden, 1]
-        self.w = nn.ParameterList()
-        self.b = nn.ParameterList()
-        for d_in, d_out in zip(dims[:-1], dims[1:]):
-            bound = 1.0 / math.sqrt(d_in)  # nn.Linear's default init
-            self.w.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
-            self.b.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
+    def __init__(self, cfg: TeacherConfig, device: str | torch.device = "cpu") -> None:
+        super().__init__(STATE_DIM, ACTION_DIM, cfg.sac_config(), device=device)
 
-    def forward(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        """(n, B) Q values."""
-        x = torch.cat([s, a], -1).unsqueeze(0).expand(self.w[0].shape[0], -1, -1)
-        for i, (w, b) in enumerate(zip(self.w, self.b)):
-            x = torch.baddbmm(b, x, w)
-            if i < len(self.w) - 1:
-                x = F.relu(x)
-        return x.squeeze(-1)
+    def act(self, states: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """tanh(mean) (a sample when not deterministic) for a batch or a single state."""
+        obs = torch.as_tensor(np.asarray(states, np.float32), device=self.device)
+        return super().act(obs, deterministic).cpu().numpy()
 
 
-def evaluate_state_policy(actor: SacActor, episodes: int, seed: int, max_steps: int = 1000) -> list[float]:
+def evaluate_state_policy(teacher: Teacher, episodes: int, seed: int, max_steps: int = 1000) -> list[float]:
     """Returns of deterministic episodes of the teacher (no rendering)."""
     rets = []
     with WalkerCam(None, max_episode_steps=max_steps) as env:
@@ -130,53 +89,51 @@ def evaluate_state_policy(actor: SacActor, episodes: int, seed: int, max_steps: 
             obs, _, _ = env.reset(seed=seed + ep)
             total, done = 0.0, False
             while not done:
-                obs, _, _, r, term, trunc = env.step(actor.act(obs))
+                obs, _, _, r, term, trunc = env.step(teacher.act(obs))
                 total += r
                 done = term or trunc
             rets.append(total)
     return rets
 
 
-def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
+def _check_stored(path: Path, stored: dict, cfg: TeacherConfig) -> None:
+    """Refuse a stored teacher (teacher.json or checkpoint.pt) of an older format or another config."""
+    if stored.get("format") != TEACHER_FORMAT:
+        raise ValueError(f"{path} holds a teacher in format {stored.get('format', 1)} (fig1's former SAC); this "
+                         f"version reads format {TEACHER_FORMAT}: delete {path.parent} to train the teacher again")
+    if stored.get("config") != asdict(cfg):
+        raise ValueError(f"{path.parent}: a teacher with another config is stored there; use another --out")
+
+
+def train_teacher(cfg: TeacherConfig, run_dir: Path, log: Log = print) -> Teacher:
     """Train (or resume, or load when finished) the SAC teacher in ``run_dir``."""
     run_dir.mkdir(parents=True, exist_ok=True)
     final, ckpt, meta_path = run_dir / "teacher.pt", run_dir / "checkpoint.pt", run_dir / "teacher.json"
     dev = resolve_device("auto")
     torch.manual_seed(cfg.seed)  # before any network is built: torch's default seed is random per process
-    actor = SacActor(cfg.hidden).to(dev)
+    teacher = Teacher(cfg, dev)
     if final.exists() and meta_path.exists():
-        meta = json.loads(meta_path.read_text())
-        if meta.get("config") != asdict(cfg):
-            raise ValueError(f"{run_dir}: a teacher with another config is stored there; use another --out")
-        actor.load_state_dict(torch.load(final, map_location=dev))
-        return actor
+        _check_stored(meta_path, json.loads(meta_path.read_text()), cfg)
+        teacher.actor.load_state_dict(torch.load(final, map_location=dev))
+        return teacher
     rng = np.random.default_rng(cfg.seed)
-    critic, critic_t = TwinQ(cfg.hidden).to(dev), TwinQ(cfg.hidden).to(dev)
-    critic_t.load_state_dict(critic.state_dict())
-    log_alpha = torch.zeros((), device=dev, requires_grad=True)
-    opt_a = torch.optim.Adam(actor.parameters(), lr=cfg.lr)
-    opt_c = torch.optim.Adam(critic.parameters(), lr=cfg.lr)
-    opt_t = torch.optim.Adam([log_alpha], lr=cfg.lr)
     n = cfg.total_steps
-    S, A = np.zeros((n, STATE_DIM), np.float32), np.zeros((n, ACTION_DIM), np.float32)
-    R, D, S2 = np.zeros(n, np.float32), np.zeros(n, np.float32), np.zeros((n, STATE_DIM), np.float32)
+    replay = {"obs": np.zeros((n, STATE_DIM), np.float32), "action": np.zeros((n, ACTION_DIM), np.float32),
+              "reward": np.zeros(n, np.float32), "next_obs": np.zeros((n, STATE_DIM), np.float32),
+              "not_done": np.zeros(n, np.float32)}
     step, episodes, ep_ret, recent = 0, 0, 0.0, []
     if ckpt.exists():
         c = torch.load(ckpt, map_location=dev, weights_only=False)
-        if c["config"] != asdict(cfg):
-            raise ValueError(f"{run_dir}: checkpoint from another teacher config; use another --out")
-        for m, k in ((actor, "actor"), (critic, "critic"), (critic_t, "critic_t"), (opt_a, "opt_a"),
-                     (opt_c, "opt_c"), (opt_t, "opt_t")):
-            m.load_state_dict(c[k])
-        with torch.no_grad():
-            log_alpha.copy_(c["log_alpha"])
+        _check_stored(ckpt, c, cfg)
+        teacher.restore(c["sac"])
         step, episodes, recent = c["step"], c["episodes"], c["recent"]
-        S[:step], A[:step], R[:step], D[:step], S2[:step] = (c["replay"][k] for k in "SARDT")
+        for key, arr in c["replay"].items():
+            replay[key][:step] = arr
         rng.bit_generator.state = c["np_rng"]
         torch.set_rng_state(c["torch_rng"])
+        if c["cuda_rng"] is not None and dev.type == "cuda":
+            torch.cuda.set_rng_state(c["cuda_rng"], dev)
         log(f"teacher: resumed at step {step}")
-    target_ent = -float(ACTION_DIM)
-    target_params, online_params = list(critic_t.parameters()), list(critic.parameters())
     t0 = time.perf_counter()
     env = WalkerCam(None)
     # A resumed run starts a fresh episode; the replay already holds the old transitions.
@@ -185,10 +142,10 @@ def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
         if step < cfg.start_steps:
             a = rng.uniform(-1, 1, ACTION_DIM).astype(np.float32)
         else:
-            with torch.no_grad():
-                a = actor.sample(torch.as_tensor(obs, device=dev)[None])[0][0].cpu().numpy()
+            a = teacher.act(obs, deterministic=False)
         obs2, _, _, r, term, trunc = env.step(a)
-        S[step], A[step], R[step], D[step], S2[step] = obs, a, r, float(term), obs2
+        for key, value in (("obs", obs), ("action", a), ("reward", r), ("next_obs", obs2), ("not_done", 1.0 - term)):
+            replay[key][step] = value
         ep_ret += r
         obs = obs2
         step += 1
@@ -198,48 +155,28 @@ def train_teacher(cfg: SacConfig, run_dir: Path, log: Log = print) -> SacActor:
             ep_ret = 0.0
             obs, _, _ = env.reset(seed=cfg.seed + 10_000 + episodes)
         if step >= cfg.start_steps:
-            idx = torch.as_tensor(rng.integers(0, step, cfg.batch_size))
-            s, a_, r_, d_, s2 = (torch.as_tensor(arr[idx], device=dev) for arr in (S, A, R, D, S2))
-            alpha = log_alpha.exp().detach()
-            with torch.no_grad():
-                a2, logp2 = actor.sample(s2)
-                y = r_ + cfg.gamma * (1 - d_) * (critic_t(s2, a2).min(0).values - alpha * logp2)
-            loss_c = (critic(s, a_) - y).square().mean(1).sum()
-            opt_c.zero_grad(set_to_none=True)
-            loss_c.backward()
-            opt_c.step()
-            an, logp = actor.sample(s)
-            loss_a = (alpha * logp - critic(s, an).min(0).values).mean()
-            opt_a.zero_grad(set_to_none=True)
-            loss_a.backward()
-            opt_a.step()
-            loss_t = -(log_alpha * (logp.detach() + target_ent)).mean()
-            opt_t.zero_grad(set_to_none=True)
-            loss_t.backward()
-            opt_t.step()
-            with torch.no_grad():
-                torch._foreach_lerp_(target_params, online_params, cfg.tau)
+            idx = rng.integers(0, step, cfg.batch_size)
+            teacher.update({key: torch.as_tensor(arr[idx], device=dev) for key, arr in replay.items()})
         if step % cfg.checkpoint_every == 0 or step == n:
             mean_ret = float(np.mean(recent)) if recent else float("nan")
             log(f"teacher: step {step}/{n}, episodes {episodes}, return (last 10) {mean_ret:.0f}, "
                 f"{time.perf_counter() - t0:.0f} s")
             if step < n:
                 atomic_torch_save(ckpt, {
-                    "config": asdict(cfg), "actor": actor.state_dict(), "critic": critic.state_dict(),
-                    "critic_t": critic_t.state_dict(), "opt_a": opt_a.state_dict(), "opt_c": opt_c.state_dict(),
-                    "opt_t": opt_t.state_dict(), "log_alpha": log_alpha.detach().clone(), "step": step,
+                    "format": TEACHER_FORMAT, "config": asdict(cfg), "sac": teacher.checkpoint(), "step": step,
                     "episodes": episodes, "recent": recent, "np_rng": rng.bit_generator.state,
                     "torch_rng": torch.get_rng_state(),
-                    "replay": {"S": S[:step], "A": A[:step], "R": R[:step], "D": D[:step], "T": S2[:step]},
+                    "cuda_rng": torch.cuda.get_rng_state(dev) if dev.type == "cuda" else None,
+                    "replay": {key: arr[:step] for key, arr in replay.items()},
                 })
     env.close()
-    rets = evaluate_state_policy(actor, cfg.eval_episodes, seed=cfg.seed + 999)
-    atomic_torch_save(final, actor.state_dict())
-    atomic_write_json(meta_path, {"config": asdict(cfg), "eval_returns": rets,
+    rets = evaluate_state_policy(teacher, cfg.eval_episodes, seed=cfg.seed + 999)
+    atomic_torch_save(final, teacher.actor.state_dict())
+    atomic_write_json(meta_path, {"format": TEACHER_FORMAT, "config": asdict(cfg), "eval_returns": rets,
                                   "train_wall_s": time.perf_counter() - t0})
     ckpt.unlink(missing_ok=True)  # the replay is no longer needed
     log(f"teacher: done, deterministic return {np.mean(rets):.0f} +- {np.std(rets):.0f} over {len(rets)} episodes")
-    return actor
+    return teacher
 
 
 # ============================================================================ student: DAgger
@@ -324,7 +261,7 @@ def _stack_index(episode_start: np.ndarray, k: int) -> np.ndarray:
     return np.maximum(idx, episode_start[:, None])
 
 
-def train_student(cfg: StudentConfig, teacher: SacActor, viewpoint: Viewpoint, run_dir: Path, seed: int, *,
+def train_student(cfg: StudentConfig, teacher: Teacher, viewpoint: Viewpoint, run_dir: Path, seed: int, *,
                   fast_render: bool = True, log: Log = print) -> StudentNet:
     """DAgger for one (viewpoint, seed); resumes after the last finished round."""
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -390,7 +327,7 @@ def train_student(cfg: StudentConfig, teacher: SacActor, viewpoint: Viewpoint, r
             log(f"  {viewpoint.name} seed {seed}: DAgger round {it + 1}/{cfg.iterations} (beta {beta:.2f}), "
                 f"{len(frames)} frames, episode return {np.mean(rets) if rets else float('nan'):.0f}, "
                 f"BC loss {np.mean(tail):.4f}, {time.perf_counter() - t0:.0f} s")
-            _atomic_savez(data_path, frames=np.stack(frames), labels=np.stack(labels), starts=np.asarray(starts))
+            atomic_savez(data_path, frames=np.stack(frames), labels=np.stack(labels), starts=np.asarray(starts))
             atomic_torch_save(ckpt, {"student": student.state_dict(), "opt": opt.state_dict()})
             atomic_write_json(state_path, {"rounds_done": it + 1})
     return student

@@ -68,9 +68,9 @@ def test_smoke_end_to_end_then_skip(tmp_path, capsys):
 
 
 def test_dagger_resumes_after_last_round(tmp_path):
-    from reproduce.fig1_policy import SacActor, StudentConfig, train_student
+    from reproduce.fig1_policy import StudentConfig, Teacher, TeacherConfig, train_student
 
-    teacher = SacActor(16)
+    teacher = Teacher(TeacherConfig(hidden=16))
     vp = VIEWPOINTS[0]
     cfg = StudentConfig(iterations=1, steps_per_iteration=20, grad_steps_per_iteration=2, batch_size=4,
                         max_episode_steps=50)
@@ -133,10 +133,10 @@ def test_plot_stage_needs_neither_torch_nor_mujoco_and_keeps_the_csv(tmp_path):
 def test_student_is_deterministic_given_seed(tmp_path):
     import torch
 
-    from reproduce.fig1_policy import SacActor, StudentConfig, train_student
+    from reproduce.fig1_policy import StudentConfig, Teacher, TeacherConfig, train_student
 
     torch.manual_seed(0)
-    teacher = SacActor(16)
+    teacher = Teacher(TeacherConfig(hidden=16))
     cfg = StudentConfig(iterations=1, steps_per_iteration=10, grad_steps_per_iteration=2, batch_size=4,
                         max_episode_steps=20)
     nets = []
