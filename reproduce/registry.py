@@ -158,6 +158,8 @@ class RunSpec:
     overrides: tuple[str, ...] = ()
     variant: str = ""
     """Label of the ablation or setting (e.g. '-amim', 'k=4'); empty for the method as published."""
+    depends: tuple[str, ...] = ()
+    """Run directories that must be finished before this run starts (Fig. 7's camera source)."""
 
     def run_dir(self, root: str = "runs") -> str:
         tag = self.variant or "default"

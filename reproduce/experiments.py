@@ -1,0 +1,151 @@
+"""Every figure and table of the paper as data: which runs it trains and which runs it reads.
+
+An experiment is a list of cells; a cell is methods x tasks x variants (a label and the dotted
+overrides it adds), with seeds and budget set per profile. Expanding an experiment gives RunSpecs
+(reproduce/registry.py): a run is named by (method, variant, task, seed, profile) and lives in its
+run directory, so experiments that share a run (fig3's MOSER runs are table1's, fig6's, the
+ablations' reference and fig7's camera source) train it once. Importing this module imports
+neither torch nor dm_control.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from reproduce.registry import ABLATIONS, METHODS, SENSOR_FREQUENCIES, RunSpec
+
+DMC_TASKS = ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")
+JACO_TASKS = ("jaco_reach_top_left", "jaco_reach_top_right", "jaco_reach_bottom_left", "jaco_reach_bottom_right")
+TABLE1_METHODS = ("moser", "sugarl", "mb_free", "mf_joint", "mb_multiview", "mf_multiview")
+SEEDS = {"smoke": 1, "small": 2, "paper": 4}
+"""Default seeds per profile (the paper: four)."""
+PROFILES = tuple(SEEDS)
+
+Variant = tuple[str, tuple[str, ...]]
+DEFAULT: Variant = ("", ())
+
+
+class ExperimentError(ValueError):
+    """An unknown experiment, task, method or profile, or an experiment naming an unregistered method."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """Methods x tasks x variants trained alike."""
+
+    methods: tuple[str, ...]
+    tasks: tuple[str, ...]
+    variants: tuple[Variant, ...] = (DEFAULT,)
+    budget: dict[str, int] = field(default_factory=dict)
+    """total_env_steps per profile; a profile not listed keeps the method preset's budget."""
+    camera_from: str | None = None
+    """A method whose run (same task, seed and profile, default variant) gives this cell's camera:
+    camera.from_run=<its run directory> (Fig. 7), so that run must finish first."""
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    """One figure or table: the runs it trains (cells) and the experiments whose runs it reads."""
+
+    name: str
+    figure: str
+    description: str
+    cells: tuple[Cell, ...] = ()
+    reads: tuple[str, ...] = ()
+    """Experiments whose runs this one also reads (their runs are part of its plan)."""
+    source: str = "eval"
+    """Which run CSV feeds its results: 'eval' (eval.csv) or 'train' (train.csv: alpha, intrinsic terms)."""
+
+
+_ABLATION_VARIANTS = tuple((f"-{name}", (override,)) for name, (override, _) in ABLATIONS.items())
+_FREQUENCY_VARIANTS = tuple((f"k={k}", (f"sensor_every={k}",)) for k in SENSOR_FREQUENCIES)
+_FIG7_BUDGET = {"paper": 500_000}  # Fig. 7 reads 100K, 250K and 500K
+
+EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
+    ExperimentSpec("fig3", "Fig. 3", "DMC learning curves: MOSER and the five baselines on four tasks",
+                   cells=(Cell(TABLE1_METHODS, DMC_TASKS),)),
+    ExperimentSpec("fig4", "Fig. 4", "Jaco reach aggregates (rliable IQM, mean, median, optimality gap)",
+                   cells=(Cell(TABLE1_METHODS, JACO_TASKS),)),
+    ExperimentSpec("fig5a", "Fig. 5a", "ablations: w/o VWM, AMIM, NFP, FRM on the DMC tasks",
+                   cells=(Cell(("moser",), DMC_TASKS, (DEFAULT, *_ABLATION_VARIANTS)),)),
+    ExperimentSpec("fig5b", "Fig. 5b", "sensory-action frequency k = 2..10 on the DMC tasks",
+                   cells=(Cell(("moser",), DMC_TASKS, _FREQUENCY_VARIANTS),)),
+    ExperimentSpec("fig6", "Fig. 6", "the camera parameters MOSER ends with, per task",
+                   cells=(Cell(("moser",), DMC_TASKS + JACO_TASKS),)),
+    ExperimentSpec("fig7", "Fig. 7", "Quadruped Run: DreamerV2 and DrQ on the default camera, MOSER's camera and two cameras",
+                   # MOSER's camera comes from its fig3 run; the two-camera runs are fig3's too (their curves
+                   # pass 500K), so nothing is trained twice.
+                   cells=(Cell(("dreamerv2", "drq"), ("quadruped_run",), budget=_FIG7_BUDGET),
+                          Cell(("dreamerv2", "drq"), ("quadruped_run",), (("moser-camera", ()),), budget=_FIG7_BUDGET,
+                               camera_from="moser"),
+                          Cell(("mb_multiview", "mf_multiview"), ("quadruped_run",)))),
+    ExperimentSpec("table1", "Table 1 (appendix)", "final returns of every method, beside the paper's", reads=("fig3", "fig4")),
+    ExperimentSpec("table2", "Table 2 (appendix)", "final returns of the ablations, beside the paper's", reads=("fig5a",)),
+    ExperimentSpec("alpha", "Appendix Fig. 4", "the sensory SAC's temperature over training",
+                   cells=(Cell(("moser",), DMC_TASKS),), source="train"),
+    ExperimentSpec("intrinsic", "Appendix E.4", "AMIM, NFP and FRM over training",
+                   cells=(Cell(("moser",), DMC_TASKS),), source="train"),
+)}
+
+
+def get_experiment(name: str) -> ExperimentSpec:
+    """The experiment `name`; the error lists the valid names."""
+    if name not in EXPERIMENTS:
+        raise ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[name]
+
+
+def _check(names, valid, what: str) -> None:
+    bad = [n for n in names if n not in valid]
+    if bad:
+        raise ExperimentError(f"unknown {what} {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
+
+
+def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None) -> list[RunSpec]:
+    """The RunSpecs of one cell, optionally restricted to some tasks and methods."""
+    runs = []
+    for method in cell.methods:
+        if method not in METHODS:
+            raise ExperimentError(f"method {method!r} of this experiment is not registered; registered: {', '.join(METHODS)}")
+        if methods is not None and method not in methods:
+            continue
+        for task in cell.tasks:
+            if tasks is not None and task not in tasks:
+                continue
+            for label, overrides in cell.variants:
+                extra = list(overrides)
+                if profile in cell.budget:
+                    extra.append(f"total_env_steps={cell.budget[profile]}")
+                for seed in range(seeds):
+                    if cell.camera_from is None:
+                        runs.append(RunSpec(method, task, seed, profile, tuple(extra), label))
+                        continue
+                    source = RunSpec(cell.camera_from, task, seed, profile)  # the default run of that method
+                    runs.append(source)
+                    runs.append(RunSpec(method, task, seed, profile, (*extra, f"camera.from_run={source.run_dir()}"),
+                                        label, depends=(source.run_dir(),)))
+    return runs
+
+
+def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None, methods=None) -> list[RunSpec]:
+    """Every run experiment `name` needs (its own and those it reads), each once, dependencies first."""
+    _check([profile], PROFILES, "profile")
+    exp = get_experiment(name)
+    if tasks is not None:
+        _check(tasks, DMC_TASKS + JACO_TASKS, "task")
+    if methods is not None:
+        _check(methods, METHODS, "method")
+    seeds = SEEDS[profile] if seeds is None else seeds
+    if seeds < 1:
+        raise ExperimentError(f"--seeds must be >= 1, got {seeds}")
+    runs: list[RunSpec] = []
+    for other in exp.reads:
+        runs += plan(other, profile, seeds, tasks, methods)
+    for cell in exp.cells:
+        runs += cell_runs(cell, profile, seeds, tasks, methods)
+    unique = list(dict.fromkeys(runs))  # shared runs once, first occurrence kept
+    by_dir: dict[str, RunSpec] = {}
+    for run in unique:
+        other = by_dir.setdefault(run.run_dir(), run)
+        if other != run:  # a definition error: two experiments would train one directory differently
+            raise ExperimentError(f"{run.run_dir()} is planned twice with different settings: {other} and {run}")
+    return sorted(unique, key=lambda r: len(r.depends))  # runs others depend on come first
