@@ -148,6 +148,9 @@ class CameraConfig:
     inside the task's camera bounds; on the command line `camera.pose=3,90,-45`."""
     from_run: str | None = None
     """A finished MOSER run directory: its final evaluation camera becomes `pose` (Fig. 7)."""
+    d_min: float | None = None
+    """A distance floor for the moving camera (active variant): below it the camera is out of
+    bounds (reset or clip). None keeps the task's bounds (d >= 0)."""
 
 
 @dataclass(frozen=True)
@@ -172,8 +175,9 @@ class RunConfig:
     """Agent steps kept in the replay (capped at what the run adds)."""
     sensor_every: int | None = None
     """k: agent steps between sensory actions; None takes the task's registry value."""
-    sensor_scale: float | None = None
-    """Sensory action scale; None takes the task's registry value."""
+    sensor_scale: float | tuple[float, float, float] | None = None
+    """Sensory action scale: one number for all axes (the release) or three (distance units,
+    degrees, degrees), e.g. sensor_scale=0.1,1,1; None takes the task's registry value."""
     out_of_bounds: str = "reset"
     """Camera leaving the box: 'reset' (the release: back to the start pose, sensory episode ends)
     or 'clip'."""
@@ -421,20 +425,27 @@ def validate(cfg: RunConfig) -> None:
 
 
 def _validate_camera(cfg: RunConfig) -> None:
+    from moser.envs.tasks import UnknownTaskError, check_pose, check_scale, floor_bounds, get_task  # no dm_control
+
     cam = cfg.camera
+    try:
+        task = get_task(cfg.task)
+    except UnknownTaskError:
+        task = None  # the unknown task is reported by the caller, with the list of known ones
+    try:
+        if cfg.sensor_scale is not None:
+            check_scale(cfg.sensor_scale)
+        if cam.d_min is not None and task is not None:
+            floor_bounds(task.bounds, cam.d_min, cam.pose or task.start_pose)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
     if cam.mjcf is not None and cam.pose is not None:
         raise ConfigError("give camera.mjcf (an MJCF camera id) or camera.pose / camera.from_run, not both")
     if cam.mjcf is not None and (not isinstance(cam.mjcf, int) or isinstance(cam.mjcf, bool) or cam.mjcf < 0):
         raise ConfigError(f"camera.mjcf must be an MJCF camera id >= 0, got {cam.mjcf!r}")
-    if cam.pose is not None:
-        from moser.envs.tasks import UnknownTaskError, check_pose, get_task  # pure python: no dm_control
-
+    if cam.pose is not None and task is not None:
         try:
-            bounds = get_task(cfg.task).bounds
-        except UnknownTaskError:
-            return  # the unknown task is reported by the caller, with the list of known ones
-        try:
-            check_pose(cam.pose, bounds, "camera.pose")
+            check_pose(cam.pose, task.bounds, "camera.pose")
         except ValueError as err:
             raise ConfigError(str(err)) from None
 

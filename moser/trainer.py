@@ -82,10 +82,12 @@ class Trainer:
         env_kwargs: dict[str, Any] = dict(render_quality=cfg.render_quality)
         if env_variant == "active":  # camera.pose, if given, is the start pose
             env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds,
-                              camera_pose=cfg.camera.pose)
+                              camera_pose=cfg.camera.pose, d_min=cfg.camera.d_min)
         elif env_variant == "fixed":
+            if cfg.camera.d_min is not None:
+                raise ValueError("camera.d_min is a floor for the moving camera; a fixed view has none")
             env_kwargs.update(camera=cfg.camera.mjcf, camera_pose=cfg.camera.pose)
-        elif cfg.camera.mjcf is not None or cfg.camera.pose is not None:
+        elif cfg.camera.mjcf is not None or cfg.camera.pose is not None or cfg.camera.d_min is not None:
             raise ValueError(f"camera.mjcf / camera.pose do not apply to the {env_variant!r} variant (its views are the task's)")
         self.env = make_env(cfg.task, env_variant, seed=cfg.seed, **env_kwargs)
         self.eval_env = make_env(cfg.task, env_variant, seed=cfg.seed + 10_000, **env_kwargs)

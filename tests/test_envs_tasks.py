@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from moser.envs.camera import SensoryCamera, camera_basis, camera_position
-from moser.envs.tasks import TASKS, UnknownTaskError, format_task_table, get_task
+from moser.envs.tasks import PAPER_BOUNDS, TASKS, UnknownTaskError, floor_bounds, format_task_table, get_task
 
 ALL = ["cheetah_run", "walker_walk", "reacher_easy", "quadruped_run", "jaco_reach_top_left",
        "jaco_reach_top_right", "jaco_reach_bottom_left", "jaco_reach_bottom_right"]
@@ -107,3 +107,40 @@ def test_sensory_camera_reset_and_clip():
         SensoryCamera((3, 90, -45), bounds, out_of_bounds="wrap")
     with pytest.raises(ValueError, match="outside the bounds"):
         SensoryCamera((3, 190, -45), bounds)
+
+
+def test_three_number_scale_moves_each_axis_by_its_own_amount():
+    cam = SensoryCamera((3.0, 90.0, -45.0), PAPER_BOUNDS, scale=(0.25, 2.0, 5.0))
+    assert not cam.apply([1.0, -1.0, 0.5])
+    np.testing.assert_allclose(cam.pose, [3.25, 88.0, -42.5])
+    one = SensoryCamera((3.0, 90.0, -45.0), PAPER_BOUNDS, scale=2.0)  # one number: every axis alike
+    one.apply([1.0, -1.0, 0.5])
+    np.testing.assert_allclose(one.pose, [5.0, 88.0, -44.0])
+    for bad in ((1.0, 2.0), (1.0, 0.0, 1.0), -1.0, "x"):
+        with pytest.raises(ValueError, match="sensor"):
+            SensoryCamera((3.0, 90.0, -45.0), PAPER_BOUNDS, scale=bad)
+
+
+def test_distance_floor_is_checked_and_becomes_the_lower_bound():
+    bounds = floor_bounds(PAPER_BOUNDS, 1.5, (3.0, 90.0, -45.0))
+    assert bounds[0] == (1.5, 10.0) and bounds[1:] == PAPER_BOUNDS[1:]
+    cam = SensoryCamera((3.0, 90.0, -45.0), bounds, scale=1.0)
+    assert not cam.apply([-1.0, 0, 0]) and cam.apply([-1.0, 0, 0])  # 2.0 is legal, 1.0 is below the floor
+    np.testing.assert_allclose(cam.pose, [3.0, 90.0, -45.0])  # reset to the start pose
+    with pytest.raises(ValueError, match="above the start distance"):
+        floor_bounds(PAPER_BOUNDS, 3.5, (3.0, 90.0, -45.0))
+    with pytest.raises(ValueError, match=">= 0"):
+        floor_bounds(PAPER_BOUNDS, -0.5, (3.0, 90.0, -45.0))
+
+
+def test_scale_and_floor_in_the_run_config():
+    from moser.config import ConfigError, make_config
+
+    cfg = make_config("smoke", ["sensor_scale=0.5,1,1", "camera.d_min=1"])
+    assert cfg.sensor_scale == (0.5, 1.0, 1.0) and cfg.camera.d_min == 1.0
+    with pytest.raises(ConfigError, match="above the start distance"):
+        make_config("smoke", ["camera.d_min=4"])  # walker starts at d = 3
+    with pytest.raises(ConfigError, match=">= 0"):
+        make_config("smoke", ["camera.d_min=-1"])
+    with pytest.raises(ConfigError, match="3 numbers"):
+        make_config("smoke", ["sensor_scale=1,2"])

@@ -24,11 +24,12 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
              render_quality: str = "paper",
              image_size: int = 64,
              sensor_every: int | None = None,
-             sensor_scale: float | None = None,
+             sensor_scale=None,
              out_of_bounds: str = "reset",
              camera: int | str | None = None,
              camera_pose: tuple[float, float, float] | None = None,
-             bounds=None):
+             bounds=None,
+             d_min: float | None = None):
     """Build a camera env.
 
     task: a registry name (see TASKS / `reproduce list`) or a TaskSpec.
@@ -36,7 +37,10 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
         camera=MJCF id/name, or the task's fixed_camera), "multiview" (the task's two views
         stacked on the channel axis: pixels (6, H, W)).
     render_quality: "paper" (default scene) or "fast" (shadows and reflections off).
-    sensor_every, sensor_scale, bounds: override the registry's k, scale and camera bounds.
+    sensor_every, sensor_scale, bounds: override the registry's k, scale and camera bounds; the
+        scale is one number (all axes) or three (distance units, degrees, degrees).
+    d_min: a distance floor for the active camera (below it the camera is out of bounds); it must
+        be >= 0 and <= the start distance.
     out_of_bounds: "reset" (release behaviour: back to the start pose, and
         info["sensor_terminal"]) or "clip".
     camera_pose: for "active", overrides the start pose; for "fixed", the view's pose.
@@ -57,5 +61,5 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
 
     return CameraEnv(spec, variant, seed, render_quality=render_quality, image_size=image_size,
                      sensor_every=sensor_every, sensor_scale=sensor_scale,
-                     out_of_bounds=out_of_bounds, camera=camera, camera_pose=camera_pose,
+                     out_of_bounds=out_of_bounds, camera=camera, camera_pose=camera_pose, d_min=d_min,
                      bounds=bounds)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from moser.envs.tasks import Bounds, Pose, check_pose
+from moser.envs.tasks import Bounds, Pose, check_pose, check_scale
 
 OUT_OF_BOUNDS_MODES = ("reset", "clip")
 RENDER_QUALITIES = ("paper", "fast")
@@ -54,15 +54,15 @@ class SensoryCamera:
     `apply` returns True when the unclipped pose left the box.
     """
 
-    def __init__(self, start_pose: Pose, bounds: Bounds, scale: float = 1.0,
+    def __init__(self, start_pose: Pose, bounds: Bounds, scale: float | tuple[float, float, float] = 1.0,
                  out_of_bounds: str = "reset"):
         if out_of_bounds not in OUT_OF_BOUNDS_MODES:
             raise ValueError(f"out_of_bounds must be one of {OUT_OF_BOUNDS_MODES}; got {out_of_bounds!r}")
-        if not (np.isfinite(scale) and scale > 0):
-            raise ValueError(f"sensor scale must be finite and > 0; got {scale!r}")
+        scale = check_scale(scale, "sensor scale")
         self.bounds = np.asarray(bounds, dtype=np.float64)          # (3, 2)
         self.start = np.asarray(check_pose(start_pose, bounds, "start pose"), dtype=np.float64)
-        self.scale = float(scale)
+        # One number for all axes (the release) or (distance units, degrees, degrees).
+        self.scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (3,)).copy()
         self.mode = out_of_bounds
         self.pose = self.start.copy()
 
@@ -71,7 +71,7 @@ class SensoryCamera:
         self.pose = self.start.copy()
 
     def apply(self, delta) -> bool:
-        """Add scale * delta (delta in [-1, 1]^3) to the pose; return True if it left the box."""
+        """Add scale * delta (delta in [-1, 1]^3, scaled per axis) to the pose; return True if it left the box."""
         new = self.pose + self.scale * np.asarray(delta, dtype=np.float64)
         lo, hi = self.bounds[:, 0], self.bounds[:, 1]
         out = bool(np.any(new < lo) or np.any(new > hi))

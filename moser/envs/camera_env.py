@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from moser.envs.camera import FrameRenderer, SensoryCamera
-from moser.envs.tasks import TaskSpec, check_bounds, check_pose
+from moser.envs.tasks import TaskSpec, check_bounds, check_pose, check_scale, floor_bounds
 
 VARIANTS = ("active", "fixed", "multiview")
 
@@ -26,9 +26,9 @@ class CameraEnv(gym.Env):
 
     def __init__(self, spec: TaskSpec, variant: str = "active", seed: int = 0, *,
                  render_quality: str = "paper", image_size: int = 64,
-                 sensor_every: int | None = None, sensor_scale: float | None = None,
+                 sensor_every: int | None = None, sensor_scale=None,
                  out_of_bounds: str = "reset", camera: int | str | None = None,
-                 camera_pose=None, bounds=None):
+                 camera_pose=None, bounds=None, d_min: float | None = None):
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}; got {variant!r}")
         if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
@@ -45,11 +45,16 @@ class CameraEnv(gym.Env):
         if sensor_every is not None:
             overrides["sensor_every"] = sensor_every
         if sensor_scale is not None:
-            overrides["sensor_scale"] = float(sensor_scale)
+            overrides["sensor_scale"] = check_scale(sensor_scale)
         if bounds is not None:
             overrides["bounds"] = tuple(tuple(float(x) for x in b) for b in bounds)
         if camera_pose is not None and variant == "active":
             overrides["start_pose"] = tuple(camera_pose)
+        if d_min is not None:  # a distance floor: below it the camera is out of bounds
+            if variant != "active":
+                raise ValueError(f"d_min= applies to the 'active' variant; got variant {variant!r}")
+            overrides["bounds"] = floor_bounds(overrides.get("bounds", spec.bounds), float(d_min),
+                                               overrides.get("start_pose", spec.start_pose))
         if overrides:  # TaskSpec validates k >= 1, scale > 0, bounds order, start pose in bounds
             import dataclasses
 

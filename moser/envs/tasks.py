@@ -50,6 +50,33 @@ def check_bounds(bounds: Bounds) -> None:
         raise ValueError(f"distance bounds must be >= 0; got {bounds[0]}")
 
 
+def check_scale(scale, what: str = "sensor_scale") -> float | tuple[float, float, float]:
+    """A sensory scale: one positive number for all three axes (the release), or three
+    (distance units, degrees, degrees). Raises ValueError otherwise."""
+    values = tuple(scale) if hasattr(scale, "__len__") else (scale,)
+    try:
+        values = tuple(float(x) for x in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number or 3 numbers; got {scale!r}") from None
+    if len(values) not in (1, 3) or not all(math.isfinite(x) and x > 0 for x in values):
+        raise ValueError(f"{what} must be one number or 3 numbers (distance, azimuth, elevation), "
+                         f"each finite and > 0; got {scale!r}")
+    return values[0] if len(values) == 1 else values
+
+
+def floor_bounds(bounds: Bounds, d_min: float, start_pose: Pose) -> Bounds:
+    """`bounds` with the distance floor raised to `d_min`; refuses a negative floor or one above
+    the start pose's distance (the camera would start out of bounds)."""
+    if not (math.isfinite(d_min) and d_min >= 0):
+        raise ValueError(f"camera.d_min must be >= 0; got {d_min!r}")
+    if d_min > start_pose[0]:
+        raise ValueError(f"camera.d_min={d_min:g} is above the start distance {start_pose[0]:g}: the camera would "
+                         f"start out of bounds; use a floor <= {start_pose[0]:g}")
+    if d_min >= bounds[0][1]:
+        raise ValueError(f"camera.d_min={d_min:g} must be below the distance bound {bounds[0][1]:g}")
+    return ((max(bounds[0][0], d_min), bounds[0][1]), bounds[1], bounds[2])
+
+
 def check_pose(pose, bounds: Bounds, what: str = "camera pose") -> Pose:
     """Return `pose` as a float 3-tuple; raise ValueError if it is malformed or outside `bounds`."""
     try:
@@ -77,7 +104,7 @@ class TaskSpec:
     suite: str                   # "dmc" | "jaco"
     motor_dim: int               # motor action size (checked against the loaded env)
     sensor_every: int            # k: the sensory action is applied every k agent steps
-    sensor_scale: float          # the sensory delta in [-1, 1]^3 is multiplied by this
+    sensor_scale: float | tuple[float, float, float]  # a^s in [-1, 1]^3 times this (one, or per axis)
     bounds: Bounds               # ((dmin, dmax), (azmin, azmax), (elmin, elmax))
     start_pose: Pose             # (d, az, el) at every reset
     lookat: Lookat               # geom name to track, or a fixed (x, y, z)
@@ -96,8 +123,7 @@ class TaskSpec:
             raise ValueError(f"task {self.name!r}: suite must be one of {SUITES}; got {self.suite!r}")
         if not isinstance(self.sensor_every, int) or isinstance(self.sensor_every, bool) or self.sensor_every < 1:
             raise ValueError(f"task {self.name!r}: sensor_every (k) must be an int >= 1; got {self.sensor_every!r}")
-        if not (math.isfinite(self.sensor_scale) and self.sensor_scale > 0):
-            raise ValueError(f"task {self.name!r}: sensor_scale must be finite and > 0; got {self.sensor_scale!r}")
+        check_scale(self.sensor_scale, f"task {self.name!r}: sensor_scale")
         if not isinstance(self.action_repeat, int) or self.action_repeat < 1:
             raise ValueError(f"task {self.name!r}: action_repeat must be an int >= 1; got {self.action_repeat!r}")
         if self.control_steps % self.action_repeat:
@@ -185,6 +211,10 @@ def _fmt_view(v: View) -> str:
     return f"({v[0]:g},{v[1]:g},{v[2]:g})" if isinstance(v, tuple) else str(v)
 
 
+def _fmt_scale(scale) -> str:
+    return f"{scale:g}x" if not isinstance(scale, tuple) else "(" + ",".join(f"{x:g}" for x in scale) + ")"
+
+
 def format_task_table() -> str:
     """A plain-text table of every registered task (printed by `reproduce list`)."""
     head = ("task", "suite", "motor", "k", "scale", "start (d,az,el)", "d range", "lookat",
@@ -192,7 +222,7 @@ def format_task_table() -> str:
     rows = [head]
     for s in TASKS.values():
         look = s.lookat if isinstance(s.lookat, str) else _fmt_view(s.lookat)
-        rows.append((s.name, s.suite, str(s.motor_dim), str(s.sensor_every), f"{s.sensor_scale:g}x",
+        rows.append((s.name, s.suite, str(s.motor_dim), str(s.sensor_every), _fmt_scale(s.sensor_scale),
                      _fmt_view(s.start_pose), f"[{s.bounds[0][0]:g},{s.bounds[0][1]:g}]", look,
                      str(s.episode_steps), _fmt_view(s.fixed_camera),
                      " + ".join(_fmt_view(v) for v in s.multiview_cameras), f"{s.return_normaliser:g}"))
