@@ -223,6 +223,10 @@ class MoserConfig(DreamerConfig):
 # not change what has been computed so far.
 RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video"})
 
+# Options added after runs already existed, with the value that computes what those runs did: a
+# saved config without the key resumes when the new config has exactly this value.
+ADDED_OPTIONS: dict[str, Any] = {"camera.d_min": None}
+
 _SMALL_MODEL = dict(cnn_depth=8, embed=256, deter=128, hidden=128, stoch=16, classes=16, reward_units=128)
 
 PRESETS: dict[str, dict[str, Any]] = {

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from moser.config import RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
+from moser.config import ADDED_OPTIONS, RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
 from moser.replay import rows_for_budget
 from moser.rundir import CsvLog, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info, read_csv, trim_csv
 
@@ -67,6 +67,29 @@ def _episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
     return (seed * 1_000_003 + index * 2 + int(evaluation)) % (2**31 - 1)
 
 
+def check_run_config(run_dir: Path, cfg: RunConfig) -> None:
+    """Refuse to resume `run_dir` with a config that differs from its saved one.
+
+    Allowed: the RESUMABLE_CHANGES fields, and options added after the run was saved
+    (ADDED_OPTIONS) when they keep the value that computes what the run did.
+    """
+    path = Path(run_dir) / "config.json"
+    if not path.exists():
+        return
+    new = to_dict(cfg)
+    try:
+        old = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
+    diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES
+             and not (_get(old, k) == "<missing>" and k in ADDED_OPTIONS and _get(new, k) == ADDED_OPTIONS[k])]
+    if diffs:
+        detail = ", ".join(f"{k}: {_get(old, k)!r} -> {_get(new, k)!r}" for k in diffs[:8])
+        raise ConfigMismatchError(
+            f"{run_dir} holds a run with a different config ({detail}). Use a new run directory, "
+            f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
+
+
 class Trainer:
     """Runs one (method, task, seed) in `run_dir`, resuming from its checkpoint when present."""
 
@@ -104,20 +127,8 @@ class Trainer:
 
     # ----- run directory ----------------------------------------------------------------------
     def _check_config(self) -> None:
-        path = self.run_dir / "config.json"
-        new = to_dict(self.cfg)
-        if path.exists():
-            try:
-                old = json.loads(path.read_text())
-            except json.JSONDecodeError as err:
-                raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
-            diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES]
-            if diffs:
-                detail = ", ".join(f"{k}: {_get(old, k)!r} -> {_get(new, k)!r}" for k in diffs[:8])
-                raise ConfigMismatchError(
-                    f"{self.run_dir} holds a run with a different config ({detail}). Use a new run directory, "
-                    f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
-        atomic_write_json(path, new)
+        check_run_config(self.run_dir, self.cfg)
+        atomic_write_json(self.run_dir / "config.json", to_dict(self.cfg))
         atomic_write_json(self.run_dir / "env.json", environment_info(resolve_device(self.cfg.device)))
 
     def _resume(self) -> None:

@@ -121,3 +121,17 @@ def test_non_finite_loss_stops_and_keeps_the_checkpoint(tmp_path: Path, capsys):
     assert "non-finite" in (run / "FAILED").read_text() or "nan" in (run / "FAILED").read_text().lower()
     assert "last good checkpoint" in capsys.readouterr().err
     assert (run / "checkpoint.pt").exists() and not (run / "DONE").exists()
+
+
+def test_an_option_added_later_resumes_only_at_its_old_value(tmp_path: Path):
+    from moser.config import make_config, to_dict
+    from moser.trainer import ConfigMismatchError, check_run_config
+
+    saved = to_dict(make_config("smoke"))
+    del saved["camera"]["d_min"]  # a run saved before the distance floor existed
+    (tmp_path / "config.json").write_text(json.dumps(saved))
+    check_run_config(tmp_path, make_config("smoke"))  # d_min=None computes what that run did
+    with pytest.raises(ConfigMismatchError, match="camera.d_min"):
+        check_run_config(tmp_path, make_config("smoke", ["camera.d_min=1"]))
+    with pytest.raises(ConfigMismatchError, match="model.deter"):
+        check_run_config(tmp_path, make_config("smoke", ["model.deter=17"]))
