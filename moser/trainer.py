@@ -19,7 +19,8 @@ import torch
 
 from moser.config import ADDED_OPTIONS, RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
 from moser.replay import rows_for_budget
-from moser.rundir import CsvLog, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info, read_csv, trim_csv
+from moser.rundir import (CsvLog, atomic_savez, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info,
+                          read_csv, trim_csv)
 
 TRAIN_COLUMNS = [
     "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
@@ -248,6 +249,8 @@ class Trainer:
             agent.begin_episode(obs, training=False)
             total, done = 0.0, False
             video = cfg.save_video and i == 0
+            if i == 0:  # the first episode's states and actions, for `reproduce viewmap`
+                states, actions = [info["state"]], []
             while not done:
                 action = agent.act(obs, env.sensor_due, "eval")
                 obs, reward, terminated, truncated, info = env.step(action)
@@ -255,6 +258,9 @@ class Trainer:
                 total += reward
                 poses.append(info["camera_pose"])
                 done = terminated or truncated
+                if i == 0:
+                    states.append(info["state"])
+                    actions.append(action)
                 if video:
                     frames.append(self._video_frame(obs))
             agent.end_episode(obs, training=False)
@@ -270,6 +276,9 @@ class Trainer:
                "wall_s": time.time() - start_wall}
         self.eval_log.write(row)
         self._write_camera_path(path, c.env_steps)
+        # eval_states.npz: the latest evaluation's first episode, to re-render from other poses.
+        atomic_savez(self.run_dir / "eval_states.npz", state=np.asarray(states), action=np.asarray(actions, np.float32),
+                     camera_pose=np.asarray([p for p in path], np.float64), step=np.asarray(c.env_steps))
         c.evals += 1
         c.next_eval = (c.env_steps // cfg.eval_every_env_steps + 1) * cfg.eval_every_env_steps
         if frames:
