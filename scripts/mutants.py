@@ -54,6 +54,7 @@ MO = "tests/test_math_motor.py"
 RMC = "tests/test_math_replay_mine_camera.py"
 BL = "tests/test_moser_blocks.py"
 TR = "tests/test_moser_train.py"
+PL = "tests/test_plots.py"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
 
 MUTANTS: list[M] = [
@@ -122,6 +123,11 @@ MUTANTS: list[M] = [
     M("drq_m_first_view_only", "moser/sac.py", "for obs in obs_views:", "for obs in obs_views[:1]:", DQ, "critic loss on the first of the M views only"),
     M("drq_stack_no_padding", "baselines/drq.py", "for i in range(1, L):", "for i in range(2, L):", DQ, "frame stacks reach into the previous episode"),
     M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),
+    # --- results and figures (reproduce/figures)
+    M("table_std_population", "reproduce/figures/common.py", "arr.std(ddof=1)", "arr.std(ddof=0)", PL, "tables use the population std"),
+    M("final_is_first_eval", "reproduce/figures/common.py", 'frame.groupby(RUN_KEYS, dropna=False)["step"].idxmax()', 'frame.groupby(RUN_KEYS, dropna=False)["step"].idxmin()', PL, "final performance read from the first evaluation"),
+    M("fig7_step_exclusive", "reproduce/figures/bars.py", 'before = run[run["step"] <= step]', 'before = run[run["step"] < step]', PL, "Fig. 7 misses the evaluation at the step itself"),
+    M("rliable_unseeded", "reproduce/figures/aggregates.py", "        np.random.seed(seed)  # StratifiedBootstrap", "        pass  # StratifiedBootstrap", PL, "bootstrap CIs not reproducible"),
     M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(nets[0](sa), nets[1](sa)).sum(-1)", "return torch.min(nets[0](sa).sum(-1), nets[1](sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 

@@ -1,0 +1,113 @@
+"""Curves over training: Fig. 3 (DMC learning curves), the sensory temperature (appendix Fig. 4)
+and the intrinsic rewards (appendix E.4). One helper, `draw_curves`, draws every curve of the
+project (also Fig. 6's camera over training): mean over seeds with a min-max band."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from reproduce.experiments import DMC_TASKS
+from reproduce.figures.common import (BAND, RUN_KEYS, STEPS, Options, empty_panel, figure_legend, label_colours,
+                                      ordered_tasks, paper_numbers, plt, profile_note, save, suptitle, task_title)
+
+MAX_POINTS = 200
+"""Above this many distinct steps (train.csv: one row per episode), runs are binned to 100 bins."""
+
+
+def _binned_steps(steps: pd.Series, bins: int = 100) -> pd.Series:
+    """Each step mapped to the mean step of its bin when there are many distinct steps."""
+    if steps.nunique() <= MAX_POINTS:
+        return steps.astype(float)
+    edges = np.linspace(steps.min(), steps.max(), bins + 1)
+    which = np.clip(np.searchsorted(edges, steps, side="right") - 1, 0, bins - 1)
+    return steps.groupby(which).transform("mean").astype(float)
+
+
+def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: dict | None = None,
+                order: list | None = None, title: str | None = None) -> None:
+    """Draw `y` against env steps on `ax`, one line per value of column `by`.
+
+    Each run is first averaged within a step (or step bin), then the line is the mean over
+    runs (seeds) and the band spans their min and max. The legend label says n (runs).
+    """
+    data = frame.dropna(subset=[y])
+    if title:
+        ax.set_title(title, fontsize=10)
+    if data.empty:
+        empty_panel(ax, f"no {y} values")
+        return
+    data = data.assign(x=_binned_steps(data["step"]))
+    groups = order if order is not None else list(dict.fromkeys(data[by]))
+    for key in groups:
+        part = data[data[by] == key]
+        if part.empty:
+            continue
+        per_run = part.groupby([*RUN_KEYS, "x"])[y].mean().reset_index()
+        stats = per_run.groupby("x")[y].agg(["mean", "min", "max"])
+        n = per_run.groupby(RUN_KEYS).ngroups
+        colour = (colours or {}).get(key)
+        line, = ax.plot(stats.index, stats["mean"], color=colour, lw=1.6, label=f"{key} (n={n})",
+                        marker="o" if len(stats) < 4 else None, ms=3)
+        ax.fill_between(stats.index, stats["min"], stats["max"], color=line.get_color(), alpha=0.2, lw=0)
+    ax.xaxis.set_major_formatter(STEPS)
+    ax.set_xlabel("environment steps")
+    ax.grid(alpha=0.3)
+
+
+def _panels(n: int, rows: int = 1, width: float = 3.8, height: float = 3.2):
+    fig, axes = plt.subplots(rows, n, figsize=(width * n, height * rows + 0.8), squeeze=False)
+    return fig, axes
+
+
+def fig3(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
+    """Fig. 3: return vs env steps per DMC task, one line per method; the paper's final return
+    (appendix Table 1) as a dashed line in the method's colour."""
+    tasks = ordered_tasks(frame, DMC_TASKS)
+    colours = label_colours(frame)
+    paper = paper_numbers("table1", opts.paper_tables)
+    fig, axes = _panels(len(tasks))
+    for ax, task in zip(axes[0], tasks):
+        part = frame[frame["task"] == task]
+        draw_curves(ax, part, "return", colours=colours, title=task_title(task))
+        for label in dict.fromkeys(part["label"]):
+            ref = paper[(paper["method"] == label) & (paper["task"] == task)]
+            if len(ref):
+                ax.axhline(float(ref["mean"].iloc[0]), color=colours.get(label), ls="--", lw=1, alpha=0.6)
+    axes[0][0].plot([], [], "k--", lw=1, alpha=0.6, label="paper's final return (appendix Table 1)")
+    axes[0][0].set_ylabel("episode return")
+    figure_legend(fig, axes)
+    suptitle(fig, f"Fig. 3 (ours, {profile_note(frame)}): {BAND}")
+    return save(fig, out, "fig3", bottom=0.12)
+
+
+def _over_training(frame: pd.DataFrame, out: Path, name: str, columns: dict[str, str], what: str) -> list[Path]:
+    """Rows = `columns` (column -> y label), panels = DMC tasks, lines = labels."""
+    tasks = ordered_tasks(frame, DMC_TASKS)
+    colours = label_colours(frame)
+    fig, axes = _panels(len(tasks), rows=len(columns), height=2.8)
+    for r, (col, ylabel) in enumerate(columns.items()):
+        for ax, task in zip(axes[r], tasks):
+            draw_curves(ax, frame[frame["task"] == task], col, colours=colours,
+                        title=task_title(task) if r == 0 else None)
+            values = frame.loc[frame["task"] == task, col].dropna()
+            if col == "sensor_alpha" and len(values) and values.min() > 0 and values.max() / values.min() > 20:
+                ax.set_yscale("log")
+        axes[r][0].set_ylabel(ylabel)
+    figure_legend(fig, axes)
+    suptitle(fig, f"{what} (ours, {profile_note(frame)}; train.csv, one point per episode, "
+             f"binned when dense): {BAND}")
+    return save(fig, out, name, bottom=0.1 if len(columns) == 1 else 0.05)
+
+
+def alpha(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
+    """The sensory SAC's temperature over training, per DMC task (appendix Fig. 4)."""
+    return _over_training(frame, out, "alpha", {"sensor_alpha": "sensory SAC temperature α"},
+                          "Sensory temperature over training")
+
+
+def intrinsic(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
+    """AMIM, NFP and FRM (episode means) over training, per DMC task (appendix E.4)."""
+    return _over_training(frame, out, "intrinsic", {"r_amim": "AMIM reward", "r_nfp": "NFP reward",
+                                                    "r_frm": "FRM reward"}, "Intrinsic rewards over training")

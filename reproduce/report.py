@@ -1,0 +1,187 @@
+"""`reproduce report`: one static HTML page with every figure and table, ours beside the paper's.
+
+    reproduce report                                   # results/ -> paper_figures/report.html
+    reproduce report --results results --out paper_figures/report.html --reps 2000
+
+Each experiment's figures and tables are redrawn from its results CSV into the report's folder
+(so the page never shows a stale figure); an experiment without results is listed as
+"not run yet: `reproduce <name>`". The paper's side is its caption and, where the appendix
+tables publish them, its numbers. Imports neither torch nor dm_control.
+"""
+from __future__ import annotations
+
+import argparse
+import html
+import os
+import sys
+from pathlib import Path
+
+from reproduce.experiments import EXPERIMENTS
+from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, task_title
+from reproduce.plots import draw, load_frame
+from reproduce.results import MissingResultsError, ResultsError
+
+FIG1_TITLE = "Fig. 1 (appendix D.1): MINE estimate of I(image; state) per Walker2d viewpoint (reproduce fig1)"
+PAPER = {
+    "fig1": "Fig. 1 / appendix D.1: the mutual information between image and state differs across viewpoints and "
+            "tracks the return of a policy trained from each viewpoint.",
+    "fig3": "Fig. 3: \u201cThe solid curves show the average episodic returns and the shaded region indicates the "
+            "performance range under different runs\u201d (four seeds, four DMC tasks).",
+    "fig4": "Fig. 4: \u201cAggregate metrics on Jaco Arm tasks of MOSER and the baselines with 95% confidence "
+            "intervals\u201d; MOSER leads on mean, median and IQM.",
+    "fig5a": "Fig. 5a: ablation of the viewpoint condition and the three intrinsic rewards; \u201cRemoving any one "
+             "will result in decreased performance\u201d (error bars: std over four seeds).",
+    "fig5b": "Fig. 5b: sensory action every k = 2..10 motor actions; Quadruped Run prefers small k, Cheetah Run and "
+             "Walker Walk do best at k = 10.",
+    "fig6": "Fig. 6: the camera parameters (d, \u03b2, h) MOSER ends with per task (angles in radians); cameras are "
+            "closer on Cheetah, Walker and Reacher than on Quadruped, and elevations are negative.",
+    "fig7": "Fig. 7: DreamerV2 and DrQ on Quadruped Run at 100K/250K/500K with the default camera, MOSER's camera "
+            "and two cameras; MOSER's camera helps both at the intermediate and final stages.",
+    "table1": "Appendix Table 1: final return, mean \u00b1 std over 4 seeds x 10 episodes.",
+    "table2": "Appendix Table 2: final return of the ablations, mean \u00b1 std over 4 seeds.",
+    "alpha": "Appendix Fig. 4: the sensory SAC temperature over training.",
+    "intrinsic": "Appendix E.4: the AMIM, NFP and FRM rewards over training.",
+}
+"""The paper's side of each section: what its figure shows (captions quoted where short)."""
+PAPER_NUMBERS = {"fig3": ("table1", ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")),
+                 "fig4": ("table1", ("jaco_arm",)), "fig5a": ("table2", None)}
+"""Sections whose paper side also shows the appendix tables' numbers: (table, tasks or all)."""
+
+CHECK_JS = """<script>
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images), ok = 0;
+  imgs.forEach(function (img) {
+    var good = img.complete && img.naturalWidth > 0;
+    img.setAttribute('data-loaded', good ? 'yes' : 'no');
+    if (good) { ok += 1; }
+  });
+  var box = document.getElementById('image-check');
+  box.setAttribute('data-total', imgs.length);
+  box.setAttribute('data-ok', ok);
+  box.textContent = ok + ' of ' + imgs.length + ' images loaded';
+});
+</script>"""
+STYLE = """<style>
+body { font-family: sans-serif; margin: 1.5em; max-width: 1500px; }
+section { border-top: 1px solid #ccc; padding: 0.5em 0 1em; }
+.pair { display: flex; gap: 2em; align-items: flex-start; }
+.ours { flex: 3; } .paper { flex: 1; background: #f6f6f6; padding: 0.6em; font-size: 0.9em; }
+img { max-width: 100%; display: block; margin: 0.4em 0; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.4em 0; }
+td, th { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
+.missing { color: #a00; } .error { color: #a00; white-space: pre-wrap; }
+</style>"""
+
+
+def md_table_html(text: str) -> str:
+    """HTML of a caption + Markdown pipe table as written by figures.common.write_table."""
+    parts, rows = [], [line for line in text.splitlines() if line.startswith("|")]
+    caption = " ".join(line for line in text.splitlines() if line and not line.startswith("|"))
+    if caption:
+        parts.append(f"<p>{html.escape(caption)}</p>")
+    cells = [[html.escape(c.strip()) for c in row.strip("|").split("|")] for row in rows if not row.startswith("|---")]
+    if cells:
+        head = "".join(f"<th>{c}</th>" for c in cells[0])
+        body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in cells[1:])
+        parts.append(f"<table><tr>{head}</tr>{body}</table>")
+    return "\n".join(parts)
+
+
+def _paper_side(name: str, paper_tables: Path) -> str:
+    text = f"<p><b>Paper.</b> {html.escape(PAPER.get(name, ''))}</p>"
+    if name not in PAPER_NUMBERS:
+        return text
+    table, tasks = PAPER_NUMBERS[name]
+    ref = paper_numbers(table, paper_tables)
+    if tasks is not None:
+        ref = ref[ref["task"].isin(tasks)]
+    if ref.empty:
+        return text
+    cols = list(dict.fromkeys(ref["task"]))
+    head = "<th>method</th>" + "".join(f"<th>{html.escape(task_title(t))}</th>" for t in cols)
+    body = ""
+    for method, part in ref.groupby("method", sort=False):
+        cells = {r.task: fmt(r.mean, r.std, exact=True) for r in part.itertuples()}
+        body += f"<tr><td>{html.escape(method)}</td>" + "".join(f"<td>{cells.get(t, '–')}</td>" for t in cols) + "</tr>"
+    return text + f"<p>Appendix {table.replace('table', 'Table ')} (final return):</p><table><tr>{head}</tr>{body}</table>"
+
+
+def _ours(paths: list[Path], page_dir: Path) -> str:
+    parts = []
+    for path in paths:
+        rel = html.escape(os.path.relpath(path, page_dir))
+        if path.suffix == ".png":
+            parts.append(f'<img src="{rel}" alt="{html.escape(path.stem)}">')
+        elif path.suffix == ".md":
+            parts.append(md_table_html(path.read_text()))
+    links = " ".join(f'<a href="{html.escape(os.path.relpath(p, page_dir))}">{html.escape(p.name)}</a>'
+                     for p in paths if p.suffix in (".pdf", ".csv"))
+    return "\n".join(parts) + (f"<p>Files: {links}</p>" if links else "")
+
+
+def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[str, str]:
+    """(status, HTML) of one experiment: status 'ok', 'missing' or 'error'."""
+    spec = EXPERIMENTS.get(name)
+    title = f"{spec.figure}: {spec.description}" if spec else FIG1_TITLE
+    try:
+        if name == "fig1":  # drawn by `reproduce fig1` itself (MINE), not from a sweep's CSV
+            png = page_dir / "fig1.png"
+            if not png.exists():
+                raise MissingResultsError(f"{png} does not exist")
+            paths = [png, *(p for p in [page_dir / "fig1.pdf", results / "fig1.csv"] if p.exists())]
+        else:
+            paths = draw(name, load_frame(name, results=results), page_dir, opts)
+        status, ours = "ok", _ours(paths, page_dir)
+    except MissingResultsError:
+        status, ours = "missing", f'<p class="missing">not run yet: <code>reproduce {name}</code></p>'
+    except (ResultsError, ValueError, KeyError) as err:
+        status, ours = "error", f'<p class="error">could not draw {name}: {html.escape(str(err))}</p>'
+    body = (f'<section id="{name}" data-status="{status}"><h2>{html.escape(title)}</h2><div class="pair">'
+            f'<div class="ours"><p><b>Ours.</b></p>{ours}</div>'
+            f'<div class="paper">{_paper_side(name, opts.paper_tables)}</div></div></section>')
+    return status, body
+
+
+def build(results: str | Path = "results", out: str | Path = "paper_figures/report.html",
+          opts: Options | None = None) -> tuple[Path, dict[str, str]]:
+    """Write the report page; returns its path and {experiment: 'ok' | 'missing' | 'error'}."""
+    results, out = Path(results), Path(out)
+    opts = opts or Options(quiet=True, paper_tables=PAPER_TABLES)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    statuses, sections = {}, []
+    for name in ["fig1", *EXPERIMENTS]:
+        statuses[name], text = section(name, results, out.parent, opts)
+        sections.append(text)
+    missing = [n for n, s in statuses.items() if s == "missing"]
+    summary = ("<p>Not run yet: " + ", ".join(f"<code>reproduce {n}</code>" for n in missing) + "</p>") if missing else ""
+    toc = " · ".join(f'<a href="#{n}">{n}</a>' for n in statuses)
+    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>MOSER reproduction report</title>{STYLE}"
+            f"</head><body><h1>MOSER reproduction: ours beside the paper</h1>"
+            f"<p>Every figure and table is drawn from <code>{html.escape(str(results))}/</code> CSVs only. "
+            f"<span id='image-check'>images not checked (JavaScript off)</span></p><p>{toc}</p>{summary}"
+            + "\n".join(sections) + f"{CHECK_JS}</body></html>")
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(page, encoding="utf-8")
+    os.replace(tmp, out)
+    return out, statuses
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`reproduce report [--results DIR] [--out FILE] [--reps N]`; returns an exit code."""
+    parser = argparse.ArgumentParser(prog="reproduce report", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--results", default="results", help="folder of results CSVs (default results)")
+    parser.add_argument("--out", default="paper_figures/report.html", help="the HTML page; figures go beside it")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications for Fig. 4 (default 2000)")
+    args = parser.parse_args(argv)
+    if args.reps < 1:
+        print("reproduce report: --reps must be >= 1", file=sys.stderr)
+        return 2
+    path, statuses = build(args.results, args.out, Options(reps=args.reps, quiet=True))
+    for name, status in statuses.items():
+        print(f"  {name:<10} {status}")
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,169 @@
+"""Result collection: every run CSV of an experiment gathered into one tidy long-format CSV.
+
+`collect(experiment, runs)` reads each run's eval.csv (or train.csv for the experiments whose
+`source` is 'train': alpha, intrinsic) and writes results/<experiment>.csv with one row per run
+CSV row: experiment, method, label, variant, task, seed, profile, step, then the value columns.
+Figures and tables (reproduce/plots.py) read only these files. Imports neither torch nor
+dm_control (moser.rundir does, so the atomic write here is its own).
+
+Error policy: a run with no CSV yet, or a CSV with a header and no rows, is skipped and listed
+in one log line (a sweep in progress is normal); a CSV that is present but unreadable or
+malformed (no `step`/`return` column, non-numbers) is an error that names the file, because a
+figure silently missing a run would mislead.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+
+from reproduce.experiments import get_experiment
+from reproduce.registry import ABLATIONS, METHODS, RunSpec
+
+KEY_COLUMNS = ["experiment", "method", "label", "variant", "task", "seed", "profile", "step"]
+VALUE_COLUMNS = {
+    "eval": ["return", "return_std", "return_min", "return_max", "episodes", "camera_d", "camera_az", "camera_el",
+             "final_camera_d", "final_camera_az", "final_camera_el"],
+    "train": ["sensor_alpha", "r_amim", "r_nfp", "r_frm", "sensor_reward", "sensor_out_of_bounds", "return"],
+}
+"""The run-CSV columns kept per source (a subset of moser.trainer's EVAL_COLUMNS / TRAIN_COLUMNS)."""
+REQUIRED = ("step", "return")
+"""Columns a run CSV must have; a missing optional column becomes NaN."""
+
+
+class ResultsError(ValueError):
+    """A run CSV or a results CSV that is unreadable or malformed; the message names the file."""
+
+
+class MissingResultsError(ResultsError, FileNotFoundError):
+    """A results CSV that does not exist yet; the message names the command that creates it."""
+
+
+def variant_label(method: str, variant: str = "") -> str:
+    """Figure label of a (method, variant): 'MOSER', 'w/o AMIM', 'k=4', 'DreamerV2 (MOSER camera)'."""
+    label = METHODS[method].label if method in METHODS else method
+    if not variant:
+        return label
+    if variant.startswith("-") and variant[1:] in ABLATIONS:
+        return ABLATIONS[variant[1:]][1].split(":")[0]
+    if variant.startswith("k="):
+        return variant
+    if variant == "moser-camera":
+        return f"{label} (MOSER camera)"
+    return f"{label} ({variant})"
+
+
+def read_run_csv(path: Path, source: str = "eval") -> pd.DataFrame | None:
+    """The kept columns of one run CSV, as floats; None when it has no rows yet.
+
+    Raises ResultsError naming `path` when the file cannot be parsed or is malformed.
+    """
+    if path.stat().st_size == 0:
+        return None
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise ResultsError(f"{path} is not a readable CSV ({str(err).strip()}); fix or remove it and collect again") from None
+    missing = [c for c in REQUIRED if c not in frame.columns]
+    if missing:
+        raise ResultsError(f"{path} lacks the column(s) {missing} (has {list(frame.columns)[:8]}...); "
+                           f"is it a run's {source}.csv?")
+    if frame.empty:
+        return None
+    keep = ["step", *VALUE_COLUMNS[source]]
+    out = pd.DataFrame(index=frame.index)
+    for col in keep:
+        if col not in frame.columns:
+            out[col] = float("nan")
+            continue
+        values = pd.to_numeric(frame[col], errors="coerce")
+        bad = values.isna() & frame[col].notna()
+        if bad.any():
+            row = int(bad.idxmax())
+            raise ResultsError(f"{path}: column {col!r} holds a non-number {frame[col][row]!r} "
+                               f"(data row {row + 1}); fix or remove the file")
+        out[col] = values.astype(float)
+    if out["step"].isna().any():
+        raise ResultsError(f"{path}: empty 'step' in data row {int(out['step'].isna().idxmax()) + 1}")
+    return out
+
+
+def gather(experiment: str, runs: list[RunSpec], root: str = "runs") -> tuple[pd.DataFrame, list[str]]:
+    """The tidy frame of `runs` (the columns of results/<experiment>.csv) and the run CSVs skipped."""
+    source = get_experiment(experiment).source
+    parts, skipped = [], []
+    for run in dict.fromkeys(runs):
+        path = Path(run.run_dir(root)) / f"{source}.csv"
+        frame = read_run_csv(path, source) if path.exists() else None
+        if frame is None:
+            skipped.append(str(path))
+            continue
+        keys = {"experiment": experiment, "method": run.method, "label": variant_label(run.method, run.variant),
+                "variant": run.variant, "task": run.task, "seed": run.seed, "profile": run.profile}
+        parts.append(frame.assign(**keys))
+    columns = KEY_COLUMNS + VALUE_COLUMNS[source]
+    if not parts:
+        return pd.DataFrame(columns=columns), skipped
+    tidy = pd.concat(parts, ignore_index=True)[columns]
+    tidy["step"] = tidy["step"].astype("int64")
+    return tidy, skipped
+
+
+def write_csv_atomic(frame: pd.DataFrame, path: Path) -> None:
+    """Write `frame` to `path` through a temporary file in the same folder and os.replace."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            frame.to_csv(fh, index=False)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results") -> Path:
+    """Gather `runs`' CSVs into <out>/<experiment>.csv (atomically) and return its path.
+
+    Runs without a CSV (or with a header only) are skipped and named in one line on stderr.
+    Raises ResultsError (naming the file) for a malformed run CSV.
+    """
+    tidy, skipped = gather(experiment, runs, root)
+    path = Path(out) / f"{experiment}.csv"
+    write_csv_atomic(tidy, path)
+    n_runs = len(tidy.groupby(["method", "variant", "task", "seed", "profile"])) if len(tidy) else 0
+    print(f"[collect] {experiment}: {n_runs} run(s), {len(tidy)} rows -> {path}", file=sys.stderr)
+    if skipped:
+        shown = ", ".join(skipped[:5]) + (f" and {len(skipped) - 5} more" if len(skipped) > 5 else "")
+        print(f"[collect] {experiment}: skipped {len(skipped)} run(s) with no rows yet: {shown}", file=sys.stderr)
+    return path
+
+
+def read_results(path: str | Path, experiment: str) -> pd.DataFrame:
+    """A results/<experiment>.csv written by `collect`; ResultsError (naming the file and the
+    command that makes it) when it is missing, unreadable, malformed or empty."""
+    path = Path(path)
+    make = f"`reproduce {experiment}`"
+    if not path.exists():
+        raise MissingResultsError(f"{path} does not exist; {make} creates it")
+    try:
+        frame = pd.read_csv(path, dtype={"variant": str, "label": str}, keep_default_na=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
+        raise ResultsError(f"{path} is not a readable CSV ({str(err).strip()}); {make} rewrites it") from None
+    source = get_experiment(experiment).source
+    missing = [c for c in KEY_COLUMNS + ["return"] if c not in frame.columns]
+    if missing:
+        raise ResultsError(f"{path} lacks the column(s) {missing}; is it a results CSV of {experiment!r} "
+                           f"({source} source)? {make} rewrites it")
+    if frame.empty:
+        raise ResultsError(f"{path} holds no rows yet (no run had written its {source}.csv); run {make} first")
+    frame["variant"] = frame["variant"].fillna("")
+    for col in ["seed", "step"] + [c for c in VALUE_COLUMNS[source] if c in frame.columns]:
+        values = pd.to_numeric(frame[col], errors="coerce")
+        if (values.isna() & frame[col].notna()).any() or (col in ("seed", "step") and values.isna().any()):
+            raise ResultsError(f"{path}: column {col!r} holds non-numbers; {make} rewrites it")
+        frame[col] = values
+    return frame

@@ -1,0 +1,230 @@
+"""Results collection, figures and tables from hand-written fixture CSVs (tests/fixtures/).
+
+Expected numbers are computed by hand from the fixture files, never by the code under test.
+"""
+from __future__ import annotations
+
+import ast
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from reproduce import plots
+from reproduce.experiments import EXPERIMENTS
+from reproduce.figures import aggregates, bars
+from reproduce.figures.common import Options
+from reproduce.registry import RunSpec
+from reproduce.results import KEY_COLUMNS, VALUE_COLUMNS, ResultsError, collect, read_results
+
+FIXTURES = Path(__file__).parent / "fixtures"
+RESULTS = FIXTURES / "results"
+RUNDIRS = FIXTURES / "rundirs"
+ROOT = Path(__file__).parents[1]
+
+
+def _std(*xs):
+    m = sum(xs) / len(xs)
+    return math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1))
+
+
+# ----- collection -------------------------------------------------------------------------------
+RUNS = [RunSpec("moser", "cheetah_run", 0, "smoke"), RunSpec("moser", "cheetah_run", 1, "smoke"),
+        RunSpec("moser", "cheetah_run", 0, "smoke", ("intrinsic.amim=0",), "-amim"),
+        RunSpec("sugarl", "cheetah_run", 0, "smoke"),
+        RunSpec("sugarl", "cheetah_run", 1, "smoke"),   # eval.csv with a header only
+        RunSpec("mb_free", "cheetah_run", 0, "smoke")]  # no run directory yet
+
+
+def test_collect_writes_tidy_long_csv(tmp_path, capsys):
+    path = collect("fig3", RUNS, root=str(RUNDIRS), out=str(tmp_path))
+    assert path == tmp_path / "fig3.csv"
+    tidy = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    assert list(tidy.columns) == KEY_COLUMNS + VALUE_COLUMNS["eval"]
+    assert len(tidy) == 3 + 3 + 2 + 2  # rows of the four runs that have any
+    assert [p.name for p in tmp_path.iterdir()] == ["fig3.csv"]  # no temporary file left behind
+    amim = tidy[tidy["variant"] == "-amim"]
+    assert set(amim["label"]) == {"w/o AMIM"} and list(amim["return"]) == [1, 20]
+    moser1 = tidy[(tidy["method"] == "moser") & (tidy["seed"] == 1) & (tidy["variant"].isna())]
+    assert list(moser1["step"]) == [0, 500, 1000] and moser1["final_camera_el"].iloc[-1] == -50
+    assert set(tidy["label"]) == {"MOSER", "w/o AMIM", "SUGARL"} and set(tidy["experiment"]) == {"fig3"}
+    assert tidy.loc[tidy["method"] == "sugarl", "camera_d"].isna().all()  # fixed camera: empty
+    err = capsys.readouterr().err
+    assert "skipped 2 run(s)" in err and "mb_free" in err and "sugarl/cheetah_run/smoke/default/seed1" in err
+
+
+def test_collect_train_source_keeps_its_columns(tmp_path):
+    tidy = pd.read_csv(collect("alpha", RUNS[:1], root=str(RUNDIRS), out=str(tmp_path)))
+    assert list(tidy.columns) == KEY_COLUMNS + VALUE_COLUMNS["train"]
+    assert list(tidy["sensor_alpha"]) == [0.1, 0.09] and list(tidy["r_frm"].fillna(-1)) == [-1, 0.75]
+
+
+def test_kept_columns_are_the_trainers():
+    """VALUE_COLUMNS must stay a subset of moser.trainer's CSV columns (read without importing torch)."""
+    tree = ast.parse((ROOT / "moser" / "trainer.py").read_text())
+    found = {t.id: ast.literal_eval(node.value) for node in tree.body if isinstance(node, ast.Assign)
+             for t in node.targets if isinstance(t, ast.Name) and t.id in ("TRAIN_COLUMNS", "EVAL_COLUMNS")}
+    assert set(VALUE_COLUMNS["eval"]) <= set(found["EVAL_COLUMNS"])
+    assert set(VALUE_COLUMNS["train"]) <= set(found["TRAIN_COLUMNS"])
+
+
+@pytest.mark.parametrize("text, words", [
+    ('step,return\n0,"unclosed\n1,2,3,4\n', ["not a readable CSV"]),
+    ("step,reward\n0,1\n", ["lacks the column", "return"]),
+    ("step,return\n0,abc\n", ["non-number", "'abc'", "row 1"]),
+])
+def test_malformed_run_csv_names_the_file(tmp_path, text, words):
+    shutil.copytree(RUNDIRS, tmp_path / "rundirs")
+    bad = tmp_path / "rundirs/moser/cheetah_run/smoke/default/seed1/eval.csv"
+    bad.write_text(text)
+    with pytest.raises(ResultsError) as err:
+        collect("fig3", RUNS, root=str(tmp_path / "rundirs"), out=str(tmp_path / "out"))
+    assert str(bad) in str(err.value) and all(w in str(err.value) for w in words), err.value
+    assert not (tmp_path / "out" / "fig3.csv").exists()
+
+
+# ----- every experiment drawn, without torch ----------------------------------------------------
+def test_every_experiment_has_a_drawer():
+    assert set(plots.DRAWERS) == set(EXPERIMENTS)
+
+
+def test_plot_every_experiment_from_csv_alone(tmp_path):
+    """`reproduce plot NAME` for every experiment in one fresh interpreter, which must end with
+    neither torch nor dm_control (nor mujoco) imported."""
+    args = ["--from", str(RESULTS), "--out", str(tmp_path), "--reps", "50"]
+    code = (f"import sys, reproduce.cli\n"
+            f"from reproduce import plots\n"
+            f"for name in {sorted(plots.DRAWERS)!r}:\n"
+            f"    assert plots.main([name, *{args!r}]) == 0, name\n"
+            f"bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]\n"
+            f"assert not bad, bad\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
+    figures = ["fig3", "fig4", "fig5a", "fig5b", "fig6", "fig6_training", "fig7", "alpha", "intrinsic"]
+    for name in figures:
+        for suffix in (".png", ".pdf"):
+            assert (tmp_path / f"{name}{suffix}").stat().st_size > 5000, name + suffix
+        import matplotlib.image
+
+        pixels = matplotlib.image.imread(tmp_path / f"{name}.png")
+        assert pixels.shape[0] > 250 and pixels.shape[1] > 500 and pixels.std() > 0.05, name
+    for name in ("table1", "table2", "fig4", "fig6"):
+        assert (tmp_path / f"{name}.md").read_text().count("|") > 10 and (tmp_path / f"{name}.csv").exists()
+    assert "| MOSER |" in done.stdout  # table1 and table2 are printed
+
+
+# ----- tables: hand-computed mean ± std ---------------------------------------------------------
+def test_table1_numbers_beside_the_papers(tmp_path, capsys):
+    frame = plots.load_frame("table1", RESULTS)  # no table1.csv: fig3.csv + fig4.csv
+    plots.draw("table1", frame, tmp_path)
+    tidy = pd.read_csv(tmp_path / "table1.csv").set_index(["method", "task"])
+    expected = {  # final (step 1000) returns of the fixture rows, per seed
+        ("MOSER", "cheetah_run"): (300, 340), ("SUGARL", "walker_walk"): (400, 300),
+        ("MOSER", "reacher_easy"): (700, 900),
+        ("MOSER", "jaco_arm"): ((20 + 30 + 40 + 50) / 4, (10 + 20 + 30 + 40) / 4),  # per seed: mean of 4 tasks
+        ("MB-multiview", "jaco_arm"): ((5 + 10 + 5 + 10) / 4, (8 + 4 + 6 + 2) / 4)}
+    for key, seeds in expected.items():
+        row = tidy.loc[key]
+        assert row["ours_mean"] == pytest.approx(sum(seeds) / 2) and row["ours_std"] == pytest.approx(_std(*seeds))
+        assert row["ours_seeds"] == 2
+    assert tidy.loc[("MOSER", "cheetah_run"), "paper_mean"] == 537 and tidy.loc[("MOSER", "jaco_arm"), "paper_std"] == 12
+    assert np.isnan(tidy.loc[("MF-joint", "cheetah_run"), "ours_mean"])  # not run: row kept, paper shown
+    md = (tmp_path / "table1.md").read_text()
+    assert "| MOSER | 320 ± 28 | 537 ± 64 | 510 ± 14 | 757 ± 85 |" in md
+    assert "| 30.0 ± 7.1 | 25 ± 12 |" in md and "| MF-joint | – | 23 ± 30 |" in md
+    assert "| MOSER | 320 ± 28 |" in capsys.readouterr().out  # printed too
+
+
+def test_table1_jaco_column_needs_all_four_reach_tasks(tmp_path):
+    frame = plots.load_frame("table1", RESULTS)
+    gone = (frame["method"] == "moser") & (frame["seed"] == 1) & (frame["task"] == "jaco_reach_top_left")
+    plots.draw("table1", frame[~gone], tmp_path, Options(quiet=True))
+    row = pd.read_csv(tmp_path / "table1.csv").set_index(["method", "task"]).loc[("MOSER", "jaco_arm")]
+    assert row["ours_seeds"] == 1 and row["ours_mean"] == pytest.approx((20 + 30 + 40 + 50) / 4)
+
+
+def test_table2_from_fig5a(tmp_path):
+    plots.draw("table2", plots.load_frame("table2", RESULTS), tmp_path, Options(quiet=True))
+    tidy = pd.read_csv(tmp_path / "table2.csv").set_index(["method", "task"])
+    assert tidy.loc[("w/o AMIM", "walker_walk"), "ours_mean"] == pytest.approx((450 + 490) / 2)
+    assert tidy.loc[("w/o AMIM", "walker_walk"), "ours_std"] == pytest.approx(_std(450, 490))
+    assert tidy.loc[("w/o AMIM", "walker_walk"), "paper_mean"] == 715
+    assert tidy.loc[("w/o VWM", "cheetah_run"), "ours_seeds"] == 0
+
+
+# ----- rliable aggregates -----------------------------------------------------------------------
+def test_rliable_ci_reproducible_and_brackets_the_point():
+    frame = read_results(RESULTS / "fig4.csv", "fig4")
+    scores, notes = aggregates.score_matrices(frame)
+    assert notes == [] and scores["MOSER"].shape == (2, 4)
+    assert scores["MOSER"][0] == pytest.approx(np.array([20, 30, 40, 50]) / 250)  # normalised by 250
+    first = aggregates.interval_estimates(scores, reps=300)
+    np.random.seed(12345)  # a different global state must not change the result
+    second = aggregates.interval_estimates(scores, reps=300)
+    pd.testing.assert_frame_equal(first, second)
+    assert (first["ci_low"] <= first["point"] + 1e-12).all() and (first["point"] <= first["ci_high"] + 1e-12).all()
+    assert (first["ci_high"] > first["ci_low"]).all()
+    moser = first[first["label"] == "MOSER"].set_index("metric")["point"]
+    # By hand: pooled MOSER scores 10,20,20,30,30,40,40,50 (/250): IQM = mean(20,30,30,40) = 30;
+    # mean = 30; median of the task means (15,25,35,45) = 30; optimality gap = 1 - 30/250.
+    assert moser.to_dict() == pytest.approx({"IQM": 0.12, "Mean": 0.12, "Median": 0.12, "Optimality Gap": 0.88})
+    other = aggregates.interval_estimates(scores, reps=300, seed=1)
+    assert not np.allclose(other["ci_low"], first["ci_low"])  # the seed is what fixes the CI
+
+
+def test_fig4_reps_option(tmp_path):
+    assert plots.main(["fig4", "--from", str(RESULTS / "fig4.csv"), "--out", str(tmp_path), "--reps", "40"]) == 0
+    assert set(pd.read_csv(tmp_path / "fig4.csv")["reps"]) == {40}
+
+
+# ----- helpers ----------------------------------------------------------------------------------
+def test_fig7_checkpoints_and_values():
+    frame = read_results(RESULTS / "fig7.csv", "fig7")
+    assert bars.checkpoints(frame) == [250, 500, 1000]  # 20%, 50%, 100% of 1000, snapped to evaluations
+    long = frame.assign(step=frame["step"] * 600)  # last step 600K: the paper's 100K/250K/500K
+    assert bars.checkpoints(long) == [100_000, 250_000, 500_000]
+    dense = pd.DataFrame({"method": "drq", "variant": "", "seed": 0, "step": range(0, 1001, 50)})
+    assert bars.checkpoints(dense) == [200, 500, 1000]
+    run = frame[(frame["method"] == "drq") & (frame["seed"] == 1)]
+    assert bars.value_at(run, 600) == pytest.approx(60 * 500 / 1000 + 10)  # last evaluation at or before
+    assert bars.value_at(run, 500) == pytest.approx(60 * 500 / 1000 + 10)
+    assert np.isnan(bars.value_at(run, -1))
+
+
+def test_curve_band_is_min_max_over_seeds():
+    from reproduce.figures.common import plt
+    from reproduce.figures.curves import draw_curves
+
+    frame = read_results(RESULTS / "fig3.csv", "fig3")
+    part = frame[(frame["task"] == "walker_walk") & (frame["method"] == "sugarl")]
+    fig, ax = plt.subplots()
+    draw_curves(ax, part, "return")
+    line, band = ax.lines[0], ax.collections[0]
+    assert list(line.get_ydata()) == pytest.approx([(0 + 5) / 2, (200 + 155) / 2, (400 + 300) / 2])
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert ys.min() == pytest.approx(0) and ys.max() == pytest.approx(400) and line.get_label() == "SUGARL (n=2)"
+    plt.close(fig)
+
+
+# ----- errors -----------------------------------------------------------------------------------
+def test_clear_errors(tmp_path, capsys):
+    assert plots.main(["fig99"]) == 2
+    assert "valid: fig3, fig4" in capsys.readouterr().err
+    assert plots.main(["fig3", "--from", str(tmp_path / "nope.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "nope.csv does not exist" in err and "`reproduce fig3`" in err
+    bad = tmp_path / "fig3.csv"
+    bad.write_bytes(b'experiment,method\n"x,\x00\xff\n')
+    assert plots.main(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "`reproduce fig3`" in err
+    bad.write_text("experiment,method,label,variant,task,seed,profile,step,return\n"
+                   "fig3,moser,MOSER,,cheetah_run,0,smoke,ten,1\n")
+    assert plots.main(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
+    assert "column 'step' holds non-numbers" in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.png"))
