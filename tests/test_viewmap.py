@@ -1,0 +1,258 @@
+"""`reproduce viewmap`: the map of a smoke run, its refusals, and hand-made world models whose
+posterior entropy is known at every pose."""
+from __future__ import annotations
+
+import copy
+import csv
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from reproduce import viewmap
+from tests.runtools import run_train
+
+GRID = ["--distances", "1,3", "--elevations", "-60,-30", "--azimuths", "45,135"]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("viewmap") / "runs" / "moser" / "smoke_seed0"
+    # One training episode (of the preset's two) and the evaluations at steps 0 and 1000: ~40% faster.
+    run_train("--preset", "smoke", "--run-dir", str(run), "total_env_steps=1000")
+    return run
+
+
+@pytest.fixture(scope="module")
+def loaded(smoke_run):
+    return viewmap.load_run(smoke_run)
+
+
+def _rows(path):
+    with open(path, newline="") as fh:
+        reader = csv.DictReader(fh)
+        return reader.fieldnames, list(reader)
+
+
+def test_map_of_smoke_run(smoke_run, tmp_path, capsys):
+    out, figs = tmp_path / "out", tmp_path / "figs"
+    rc = viewmap.main([str(smoke_run), *GRID, "--steps", "10", "--out", str(out), "--figures", str(figs)])
+    assert rc == 0, capsys.readouterr().err
+    assert viewmap.run_name(smoke_run) == "moser_smoke_seed0"
+    header, rows = _rows(out / "moser_smoke_seed0.csv")
+    assert header == viewmap.COLUMNS
+    assert [r["grid"] for r in rows] == ["d_el"] * 4 + ["az_el"] * 4
+    # d x el at the run's azimuth, az x el at its distance (the mean of the evaluation poses).
+    pose = np.load(smoke_run / "eval_states.npz")["camera_pose"].mean(0)
+    assert {(float(r["d"]), float(r["el"])) for r in rows[:4]} == {(1, -60), (1, -30), (3, -60), (3, -30)}
+    assert {(float(r["az"]), float(r["el"])) for r in rows[4:]} == {(45, -60), (45, -30), (135, -60), (135, -30)}
+    assert all(math.isclose(float(r["az"]), pose[1], rel_tol=1e-6) for r in rows[:4])
+    assert all(math.isclose(float(r["d"]), pose[0], rel_tol=1e-6) for r in rows[4:])
+    for r in rows:
+        assert int(r["frames"]) == 10
+        values = [float(r[c]) for c in viewmap.COLUMNS[5:]]
+        assert all(math.isfinite(v) for v in values), r
+        assert float(r["amim"]) < 0 and float(r["nfp"]) < -1000  # -H(post); a log-density with its constant
+        # r^s with the run's weights (0.1, 1e-4, 1), term by term.
+        assert math.isclose(float(r["r_s"]), 0.1 * float(r["amim"]) + 1e-4 * float(r["nfp"]) + float(r["frm"]),
+                            rel_tol=1e-5)
+    meta = json.loads((out / "moser_smoke_seed0.json").read_text())
+    assert meta["frames"] == 10 and meta["condition"] == "action" and meta["centre"] == "mean"
+    assert meta["reset_matches_episode"] is True  # the evaluation episode's env seed was recovered
+    for grid in ("d_el", "az_el"):
+        assert (figs / f"viewmap_moser_smoke_seed0_{grid}.png").stat().st_size > 10_000
+
+
+def test_mine_columns(loaded):
+    rows, meta = viewmap.compute_viewmap(loaded, distances=(2,), elevations=(-45,), azimuths=(90,), steps=24,
+                                         mine=True, mine_steps=5, progress=None)
+    assert len(rows) == 2 and meta["columns"] == viewmap.COLUMNS + viewmap.MINE_COLUMNS
+    assert all(math.isfinite(r["mine_nats"]) and math.isfinite(r["mine_se"]) for r in rows)
+
+
+def test_refusals(smoke_run, tmp_path, capsys):
+    def refused(args, *needles):
+        assert viewmap.main(args) == 2
+        err = capsys.readouterr().err
+        assert all(n in err for n in needles), err
+
+    run = str(smoke_run)
+    refused([run, "--distances", "1,12"], "outside the bounds", "distance 12.0 not in [0.0, 10.0]")
+    refused([run, "--elevations", "-95,0"], "outside the bounds", "elevation")
+    refused([run, "--azimuths", "-10"], "azimuth")
+    refused([run, "--steps", "600"], "--steps must be in [1, 501]")
+    refused([str(tmp_path)], "not a run directory")
+    (tmp_path / "config.json").write_text(json.dumps({"task": "walker_walk", "seed": 0}))
+    refused([str(tmp_path)], "not a MOSER run")
+    shutil.copy(smoke_run / "config.json", tmp_path / "config.json")
+    refused([str(tmp_path)], "no checkpoint.pt", "rerun")
+    (tmp_path / "checkpoint.pt").write_bytes(b"")
+    refused([str(tmp_path)], "no eval_states.npz", "at each evaluation", "continue training")
+
+
+def test_rerendered_states_match_the_env(loaded):
+    """Setting a stored qpos + qvel and rendering gives the frame the env rendered at that state."""
+    from moser.envs import make_env
+
+    env = make_env("walker_walk", "active", seed=3, render_quality="fast")
+    try:
+        obs, info = env.reset()
+        frames, states = [obs["pixels"]], [info["state"]]
+        rng = np.random.default_rng(0)
+        for _ in range(5):
+            action = np.concatenate([rng.uniform(-1, 1, env.motor_dim), np.zeros(3)])  # camera held at the start
+            obs, _, _, _, info = env.step(action)
+            frames.append(obs["pixels"])
+            states.append(info["state"])
+        again = viewmap.render_frames(env, np.asarray(states), env.task.start_pose)
+    finally:
+        env.close()
+    np.testing.assert_array_equal(again, np.asarray(frames))
+
+
+def test_a_wrong_episode_seed_is_detected(loaded, capsys):
+    import dataclasses
+
+    from moser.envs import make_env
+
+    env = make_env(loaded.cfg.task, "active", seed=0, render_quality="fast")
+    try:
+        assert viewmap.reset_like_episode(env, loaded)
+        assert not viewmap.reset_like_episode(env, dataclasses.replace(loaded, episode_seed=loaded.episode_seed + 1))
+    finally:
+        env.close()
+    assert "was not recovered" in capsys.readouterr().err
+
+
+def test_rewards_match_the_agents_block_reward(loaded):
+    """A pose's r^s is block_reward of the same frames as one sensory block (the agent's reward)."""
+    from moser.envs import make_env
+    from moser.intrinsic import SensoryBlock, block_reward
+
+    wm, cfg = viewmap.load_world_model(loaded), loaded.cfg
+    env = make_env(cfg.task, "active", seed=0, render_quality=cfg.render_quality)
+    try:
+        env.reset()
+        frames = viewmap.render_frames(env, loaded.states[:8], (2.0, 60.0, -30.0))
+    finally:
+        env.close()
+    seq = viewmap.filter_sequence(wm, frames, viewmap.filter_actions(loaded.actions, 6, 8),
+                                  torch.Generator().manual_seed(0))
+    cond = viewmap.view_condition(cfg.model.condition, (2.0, 60.0, -30.0), env.task.bounds, env.task.start_pose, 8)
+    terms = viewmap.score_frames(wm, seq, cond, frames, cfg.intrinsic)
+    block = SensoryBlock([0.0] * 3, [0.0] * 3)
+    for t in range(8):
+        block.add_frame(seq["post_logits"][t], seq["prior_logits"][t], seq["feat"][t], cond[t:t + 1],
+                        torch.as_tensor(frames[t:t + 1]), 0.0)
+    reward, raw = block_reward(wm, block, cfg.intrinsic)
+    assert math.isclose(reward, terms["r_s"].mean(), rel_tol=1e-5)
+    for key in ("amim", "nfp", "frm"):
+        assert math.isclose(raw[key], terms[key].mean(), rel_tol=1e-5, abs_tol=1e-6), key
+    # Same seed, same map: the posterior samples come from a seeded generator.
+    again = viewmap.filter_sequence(wm, frames, viewmap.filter_actions(loaded.actions, 6, 8),
+                                    torch.Generator().manual_seed(0))
+    assert torch.equal(again["feat"], seq["feat"])
+
+
+def test_uniform_posterior_gives_minus_s_ln_k(loaded):
+    """Posterior logits all 0: H = S ln K exactly, so AMIM = -S ln K at every pose."""
+    wm = viewmap.load_world_model(loaded)
+    last = wm.rssm.post_net[-1]
+    nn.init.zeros_(last.weight)
+    nn.init.zeros_(last.bias)
+    rows, _ = viewmap.compute_viewmap(loaded, distances=(1, 5), elevations=(-80, -20), azimuths=(30,), steps=6,
+                                      wm=wm, progress=None)
+    s, k = wm.rssm.stoch, wm.rssm.classes
+    assert len(rows) == 6
+    for r in rows:
+        assert r["amim"] == pytest.approx(-s * math.log(k), abs=1e-5)
+        assert r["amim_std"] == pytest.approx(0.0, abs=1e-5)
+
+
+class Brightness(nn.Module):
+    """Encoder stand-in: every embedding unit is the frame's mean brightness in [0, 1]."""
+
+    def __init__(self, embed: int):
+        super().__init__()
+        self.embed = embed
+
+    def forward(self, pixels):
+        b = pixels.float().mean((-3, -2, -1)) / 255.0
+        return b.unsqueeze(-1).expand(*b.shape, self.embed)
+
+
+class FirstClassLogit(nn.Module):
+    """Posterior stand-in: each of S variables has logits (alpha * brightness, 0, ..., 0)."""
+
+    def __init__(self, deter: int, stoch: int, classes: int, alpha: float):
+        super().__init__()
+        self.deter, self.stoch, self.classes, self.alpha = deter, stoch, classes, alpha
+
+    def forward(self, x):
+        logits = torch.zeros(x.shape[0], self.stoch, self.classes)
+        logits[:, :, 0] = self.alpha * x[:, self.deter:self.deter + 1]
+        return logits.reshape(x.shape[0], -1)
+
+
+def _entropy_first_class(a: float, k: int) -> float:
+    """Entropy (nats) of a categorical with logits (a, 0, ..., 0) over k classes."""
+    z = math.exp(a) + k - 1
+    p0, q = math.exp(a) / z, 1.0 / z
+    return -p0 * math.log(p0) - (k - 1) * q * math.log(q)
+
+
+def test_frame_dependent_posterior_gives_the_hand_computed_amim(loaded):
+    """Logits set by each frame's brightness: AMIM at each pose = -S * mean_t H(alpha * b_t)."""
+    from moser.envs import make_env
+
+    alpha, steps = 12.0, 5
+    wm = copy.deepcopy(viewmap.load_world_model(loaded))
+    wm.encoder = Brightness(wm.cfg.embed)
+    wm.rssm.post_net = FirstClassLogit(wm.rssm.deter, wm.rssm.stoch, wm.rssm.classes, alpha)
+    grid = dict(distances=(0.5, 8), elevations=(-90, 0), azimuths=(0, 180))
+    rows, meta = viewmap.compute_viewmap(loaded, steps=steps, wm=wm, progress=None, **grid)
+    s, k = wm.rssm.stoch, wm.rssm.classes
+    env = make_env(loaded.cfg.task, "active", seed=0, render_quality=loaded.cfg.render_quality)
+    try:
+        env.reset()
+        expected = []
+        for r in rows:
+            frames = viewmap.render_frames(env, loaded.states[:steps], (r["d"], r["az"], r["el"]))
+            b = frames.astype(np.float64).mean((1, 2, 3)) / 255.0
+            expected.append(-s * np.mean([_entropy_first_class(alpha * x, k) for x in b]))
+    finally:
+        env.close()
+    got = [r["amim"] for r in rows]
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-4)
+    assert max(expected) - min(expected) > 0.1  # the poses' frames differ, so do their entropies
+    assert len(rows) == 8 and meta["centre_pose"][1] == pytest.approx(loaded.camera_pose[:, 1].mean())
+
+
+def test_filter_is_the_agents(loaded):
+    """filter_sequence gives MoserAgent's posteriors on the same frames (its eval generator, same seed)."""
+    from moser.agent import MoserAgent
+    from moser.envs import make_env
+
+    cfg, n, pose = loaded.cfg, 12, (3.0, 120.0, -20.0)
+    env = make_env(cfg.task, "active", seed=0, render_quality=cfg.render_quality)
+    try:
+        env.reset()
+        frames = viewmap.render_frames(env, loaded.states[:n], pose)
+    finally:
+        env.close()
+    agent = MoserAgent(cfg, 6, (3, 64, 64), 16, torch.device("cpu"), np.random.default_rng(0))
+    agent.wm.load_state_dict(loaded.wm_state)
+    agent.begin_evaluation(7)
+    camera = np.zeros(3, np.float32)
+    agent.begin_episode({"pixels": frames[0], "camera": camera}, training=False)
+    logits = [agent._state["logits"]]
+    for t in range(1, n):
+        agent.observe({"pixels": frames[t], "camera": camera}, loaded.actions[t - 1], 0.0, {}, training=False)
+        logits.append(agent._state["logits"])
+    seq = viewmap.filter_sequence(agent.wm, frames, viewmap.filter_actions(loaded.actions, 6, n),
+                                  torch.Generator().manual_seed(7))
+    torch.testing.assert_close(seq["post_logits"][:, 0], torch.cat(logits), rtol=1e-5, atol=1e-5)
