@@ -133,16 +133,39 @@ class Trainer:
         atomic_write_json(self.run_dir / "env.json", environment_info(resolve_device(self.cfg.device)))
 
     def _resume(self) -> None:
-        ckpt_path = self.run_dir / "checkpoint.pt"
-        if not ckpt_path.exists():
+        # checkpoint.pt, else the one before it (checkpoint.prev.pt): a file cut short by a disk
+        # fault or a copy, or a kill between the rotation and the write, costs one interval.
+        candidates = [p for p in (self.run_dir / "checkpoint.pt", self.run_dir / "checkpoint.prev.pt") if p.exists()]
+        if not candidates:
             # Nothing to resume from: logs and replay chunks of a run killed before its first
             # checkpoint are stale.
             for name in ("train.csv", "eval.csv"):
                 (self.run_dir / name).unlink(missing_ok=True)
             self.agent.replay.load(self.run_dir / "replay", 0)
             return
-        state = torch.load(ckpt_path, map_location=self.device, weights_only=False)
+        state, problems = None, []
+        for ckpt_path in candidates:
+            try:
+                state = torch.load(ckpt_path, map_location=self.device, weights_only=False)
+                for key in ("agent", "counters", "numpy_rng", "torch_rng"):
+                    state[key]  # noqa: B018 - a truncated or foreign pickle fails here, not halfway through restoring
+                break
+            except Exception as err:  # noqa: BLE001 - any unreadable file: zip, pickle or EOF errors
+                problems.append(f"{ckpt_path} cannot be loaded ({type(err).__name__}: {str(err)[:200]})")
+                print(f"[checkpoint] {problems[-1]}", flush=True)
+                state = None
+        if state is None:
+            raise RunFailedError("; ".join(problems) + f". Remove {self.run_dir} to start the run over.")
+        if ckpt_path.name != "checkpoint.pt":
+            broken = self.run_dir / "checkpoint.pt"
+            if broken.exists():  # kept for inspection, and so the next rotation does not keep it as 'previous'
+                broken.replace(self.run_dir / "checkpoint.corrupt.pt")
+            ckpt_path.replace(self.run_dir / "checkpoint.pt")
+            print(f"[checkpoint] resuming from the previous checkpoint instead (env step "
+                  f"{state['counters']['env_steps']:,}); the work after it is redone", flush=True)
         self.agent.restore(state["agent"])
+        # Replay chunks are append-only and the checkpoint holds its row count, so an older
+        # checkpoint loads too (chunks written after it are dropped).
         self.agent.replay.load(self.run_dir / "replay", state["agent"]["replay_rows"])
         self.counters = Counters(**state["counters"])
         self.rng.bit_generator.state = state["numpy_rng"]
@@ -161,7 +184,10 @@ class Trainer:
             "numpy_rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
         }
-        atomic_torch_save(self.run_dir / "checkpoint.pt", state)
+        path = self.run_dir / "checkpoint.pt"
+        if path.exists():  # keep one previous checkpoint: _resume falls back to it
+            path.replace(self.run_dir / "checkpoint.prev.pt")
+        atomic_torch_save(path, state)
         self._log(f"[checkpoint] env step {self.counters.env_steps:,}")
 
     def _log(self, text: str) -> None:

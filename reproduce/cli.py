@@ -1,7 +1,9 @@
 """`reproduce`: the command line of moser-repro.
 
-Each subcommand lives in its own module and is imported only when called, so `reproduce list`
-and `reproduce plot` need neither torch nor dm_control.
+Each subcommand lives in its own module and is imported only when called, so `reproduce list`,
+`reproduce status`, `reproduce plot` and every `--dry-run` need neither torch nor dm_control.
+`reproduce <experiment>` (fig3, table1, ...: reproduce/experiments.py) runs that experiment's
+sweep (reproduce/run_experiment.py).
 """
 from __future__ import annotations
 
@@ -13,18 +15,27 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "list": ("reproduce.listing:main", "tasks, methods, presets and experiments"),
     "train": ("reproduce.train:main", "train one run of any method (--method, default moser; resumes)"),
-    "ablation": ("reproduce.ablation:main", "one MOSER ablation run: --remove vwm|amim|nfp|frm (Fig. 5a)"),
+    "ablation": ("reproduce.ablation:main", "MOSER default + one ablation on the DMC tasks: --remove vwm|amim|nfp|frm (Table 2)"),
+    "status": ("reproduce.run_experiment:status_main", "each run of an experiment: done / running / stopped / failed"),
+    "plot": ("reproduce.run_experiment:plot_main", "figures and tables of an experiment from its CSV only"),
     "smoke": ("reproduce.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
-    "fig1": ("reproduce.fig1:main", "Fig. 1: MINE mutual information per viewpoint on Walker2d"),
+    "fig1": ("reproduce.run_experiment:fig1_main", "Fig. 1: MINE mutual information per viewpoint on Walker2d "
+             "(with --workers/--backend/--dry-run: through the sweep runner)"),
     "mine": ("moser.mine:main", "estimate I(X;Y) with MINE for arrays saved in .npy/.npz files"),
     "views": ("moser.envs.viewgrid:main", "PNG grid of every task from a few camera poses"),
+    "viewmap": ("reproduce.viewmap:main", "a MOSER run's intrinsic rewards (and MINE) over a grid of fixed camera poses"),
 }
 
 
 def _usage() -> str:
-    width = max(len(n) for n in COMMANDS)
+    from reproduce.experiments import EXPERIMENTS
+
+    width = max(len(n) for n in [*COMMANDS, *EXPERIMENTS])
     lines = ["usage: reproduce <command> [options]", "", "commands:"]
     lines += [f"  {name:<{width}}  {text}" for name, (_, text) in COMMANDS.items()]
+    lines += ["", "experiments (reproduce <experiment> [--profile smoke|small|paper] [--dry-run] [--workers N] "
+              "[--backend local|slurm] ...):"]
+    lines += [f"  {e.name:<{width}}  {e.figure}: {e.description}" for e in EXPERIMENTS.values()]
     lines += ["", "`reproduce <command> --help` shows a command's options."]
     return "\n".join(lines)
 
@@ -36,8 +47,15 @@ def main(argv: list[str] | None = None) -> int:
         print(_usage())
         return 0
     name, rest = argv[0], argv[1:]
+    from reproduce.experiments import EXPERIMENTS
+
+    if name in EXPERIMENTS and name not in COMMANDS:
+        from reproduce.run_experiment import main as experiment_main
+
+        return int(experiment_main(argv) or 0)
     if name not in COMMANDS:
-        print(f"reproduce: unknown command {name!r}. Known: {', '.join(COMMANDS)}", file=sys.stderr)
+        print(f"reproduce: unknown command {name!r}. Known: {', '.join(COMMANDS)}; experiments: "
+              f"{', '.join(EXPERIMENTS)}", file=sys.stderr)
         return 2
     target, _ = COMMANDS[name]
     module_name, func_name = target.split(":")

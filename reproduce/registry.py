@@ -1,13 +1,13 @@
 """Registries of methods, ablations, experiments and profiles, as data.
 
-Methods and experiments are reached through lazy 'module:attr' strings, so listing and planning
-import neither torch nor dm_control (design decision 10). A sweep runner expands an experiment
-into RunSpecs and hands each to its method's `train` entry.
+Methods are reached through lazy 'module:attr' strings, so listing and planning import neither
+torch nor dm_control (design decision 10). Experiments are data in reproduce/experiments.py; they
+expand into RunSpecs, which the sweep runner (reproduce/sweep.py) hands to each method's trainer.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 def load(target: str):
@@ -124,30 +124,6 @@ PROFILES: dict[str, str] = {
 
 
 @dataclass(frozen=True)
-class ExperimentSpec:
-    """One figure or table of the paper and the command that regenerates it."""
-
-    name: str
-    figure: str
-    entry: str
-    """'module:function' taking argv (the `reproduce <name>` subcommand)."""
-    description: str
-    outputs: tuple[str, ...] = field(default_factory=tuple)
-
-
-EXPERIMENTS: dict[str, ExperimentSpec] = {
-    "fig1": ExperimentSpec(
-        name="fig1", figure="Fig. 1 (appendix D.1)", entry="reproduce.fig1:main",
-        description="MINE estimate of I(image; state) per Walker2d viewpoint against the return of a policy trained there",
-        outputs=("results/fig1.csv", "paper_figures/fig1.png")),
-    "smoke": ExperimentSpec(
-        name="smoke", figure="(harness check)", entry="reproduce.smoke:main",
-        description="one smoke MOSER run and a figure of its return and camera path",
-        outputs=("runs/smoke/", "paper_figures/smoke_moser_walker_walk.png")),
-}
-
-
-@dataclass(frozen=True)
 class RunSpec:
     """One (method, task, seed) run of an experiment: the unit a sweep shards and resumes."""
 
@@ -172,14 +148,18 @@ def format_registry() -> str:
     for m in METHODS.values():
         lines.append(f"  {m.name:<13} {m.label:<13} [{m.env_variant} camera] {m.description} ({m.paper_section}); "
                      f"presets: {', '.join(load(m.presets))}")
-    lines.append("ablations (reproduce train ... <override>):")
+    lines.append("ablations (reproduce ablation --remove <name>; or reproduce train ... <override>):")
     for name, (override, text) in ABLATIONS.items():
         lines.append(f"  {name:<10} {override:<24} {text}")
     lines.append(f"sensory frequencies (Fig. 5b): k in {SENSOR_FREQUENCIES} (override sensor_every=<k>)")
     lines.append("profiles:")
     for name, text in PROFILES.items():
         lines.append(f"  {name:<10} {text}")
-    lines.append("experiments:")
+    from reproduce.experiments import EXPERIMENTS  # it imports this module
+
+    lines.append("experiments (reproduce <name> [--profile ...] [--dry-run]; reproduce status <name>):")
+    lines.append(f"  {'fig1':<10} {'Fig. 1 (appendix D.1)':<22} MINE estimate of I(image; state) per Walker2d viewpoint "
+                 "against the return of a policy trained there (its own pipeline: reproduce fig1)")
     for e in EXPERIMENTS.values():
         lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}")
     return "\n".join(lines)

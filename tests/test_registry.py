@@ -7,7 +7,8 @@ import sys
 import pytest
 
 from reproduce import cli
-from reproduce.registry import ABLATIONS, EXPERIMENTS, METHODS, RunSpec, load, method_config
+from reproduce.experiments import EXPERIMENTS, plan
+from reproduce.registry import ABLATIONS, METHODS, RunSpec, load, method_config
 
 
 def test_registry_targets_resolve():
@@ -15,8 +16,9 @@ def test_registry_targets_resolve():
         assert callable(load(method.agent)) and isinstance(load(method.presets), dict)
         for preset in ("paper", "small", "smoke"):
             method_config(method.name, preset)
-    for experiment in EXPERIMENTS.values():
-        assert callable(load(experiment.entry))
+    for name in EXPERIMENTS:  # every experiment plans runs of registered methods, each directory once
+        runs = plan(name, "smoke")
+        assert len({r.run_dir() for r in runs}) == len(runs)
     for name, (target, _) in cli.COMMANDS.items():
         assert callable(load(target)), name
 

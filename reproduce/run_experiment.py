@@ -1,0 +1,368 @@
+"""`reproduce <experiment>`, `reproduce ablation`, `reproduce status`: plan, run and watch sweeps.
+
+    reproduce fig3 --profile smoke --tasks walker_walk --methods moser mf_multiview --workers 2
+    reproduce fig3 --profile paper --seeds 4 --dry-run          # runs, env steps, projected hours
+    reproduce fig3 --profile paper --backend slurm --partition gpu --gpus 1 --time 1440
+    reproduce ablation --remove amim --profile small            # MOSER default + w/o AMIM (Table 2)
+    reproduce status fig3 --profile smoke                       # done / running / stopped / failed
+
+An experiment (reproduce/experiments.py) expands into runs; each run lives in its run directory
+under --runs and resumes from its checkpoint, so the same command again (after a kill, a crash or
+a time-out) finishes the sweep: finished runs are skipped, a failed run is retried once per
+invocation, runs waiting on another run's camera (Fig. 7) start once it is DONE. When the sweep
+ends, reproduce.results.collect writes results/<experiment>.csv from the finished runs;
+`reproduce plot <experiment>` draws it. Each run's output goes to <run_dir>/log.txt (local) or
+<run_dir>/slurm-<job id>.out (SLURM). With --backend slurm this process submits job arrays and
+waits for them (runs depending on others are submitted once their sources are DONE), so start it
+under tmux, screen or nohup: reproduce/slurm.py.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
+from reproduce.registry import ABLATIONS
+from reproduce.sweep import Job, RunState, SweepReport, fig1_jobs, run_local, run_state, train_job
+
+SWEEP_FLAGS = ("--backend", "--workers", "--threads-per-worker", "--dry-run", "--partition", "--time", "--gpus",
+               "--cpus", "--mem", "--array-parallelism", "--max-requeues", "--poll-s")
+
+
+# ----------------------------------------------------------------------------- options
+def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke") -> None:
+    """--profile, --seeds, --tasks, --methods, --runs: which runs."""
+    p.add_argument("--profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
+    p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
+    p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
+    if methods:
+        p.add_argument("--methods", nargs="+", default=None, help="restrict to these methods (default: the experiment's)")
+    p.add_argument("--runs", default="runs", help="root of the run directories (default runs)")
+
+
+def sweep_options(p: argparse.ArgumentParser) -> None:
+    """Backend, parallelism, SLURM resources and --dry-run."""
+    p.add_argument("--backend", choices=("local", "slurm"), default="local")
+    p.add_argument("--workers", type=int, default=1, help="local: runs trained at once, one process each (default 1)")
+    p.add_argument("--threads-per-worker", type=int, default=None,
+                   help="torch threads per run (default: local CPUs // workers; slurm: --cpus)")
+    p.add_argument("--dry-run", action="store_true", help="print the plan and projected hours; train nothing")
+    p.add_argument("--results", default="results", help="folder of results/<experiment>.csv (default results)")
+    p.add_argument("--bench", default="results/bench", help="benchmark JSONs the dry run projects hours from")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s = p.add_argument_group("slurm")
+    s.add_argument("--partition", default=None)
+    s.add_argument("--time", type=int, default=24 * 60, help="time limit per job in minutes (default 1440); "
+                   "a run that reaches it is requeued and resumes from its checkpoint")
+    s.add_argument("--gpus", type=int, default=0, help="GPUs per run (default 0)")
+    s.add_argument("--cpus", type=int, default=2, help="CPUs per run (default 2)")
+    s.add_argument("--mem", type=float, default=None, help="memory per run in GB (default: the cluster's)")
+    s.add_argument("--array-parallelism", type=int, default=64, help="array tasks running at once (default 64)")
+    s.add_argument("--max-requeues", type=int, default=10, help="time-outs a run may be requeued after (default 10)")
+    s.add_argument("--poll-s", type=float, default=10.0, help="seconds between looks at the queue (default 10)")
+
+
+def _error(prog: str, err: Exception) -> int:
+    print(f"{prog}: error: {err}", file=sys.stderr)
+    return 2
+
+
+# ----------------------------------------------------------------------------- projection
+def load_benchmarks(bench_dir: str | Path) -> dict[tuple[str, str, str], tuple[float, str]]:
+    """(method, preset, 'cpu'|'gpu') -> (training-loop env steps per second, source file) from the
+    benchmark JSONs (scripts/bench_*.py); the first file in name order wins."""
+    table: dict[tuple[str, str, str], tuple[float, str]] = {}
+    for path in sorted(Path(bench_dir).glob("*.json")):
+        try:
+            rows = json.loads(path.read_text()).get("results", [])
+        except (OSError, ValueError, AttributeError):
+            continue
+        for row in rows if isinstance(rows, list) else []:
+            if not isinstance(row, dict) or "training_loop_env_steps_per_s" not in row or "preset" not in row:
+                continue
+            method = row.get("method") or ("moser" if path.stem.startswith("moser") else None)
+            kind = "gpu" if "gpu" in path.stem or "cuda" in str(row.get("device", "")) else "cpu"
+            if method:
+                table.setdefault((method, row["preset"], kind), (float(row["training_loop_env_steps_per_s"]), path.name))
+    return table
+
+
+def _hours(steps: int, rate: tuple[float, str] | None) -> float | None:
+    return None if rate is None or rate[0] <= 0 else steps / rate[0] / 3600
+
+
+def _fmt_h(h: float | None) -> str:
+    return "no benchmark" if h is None else f"{h:.3g}"
+
+
+def format_plan(title: str, jobs: list[Job], states: list[RunState], bench_dir: str | Path, backend: str) -> str:
+    """The dry run: runs done / to do, env steps, projected CPU and GPU hours per method and profile."""
+    todo = [(j, s) for j, s in zip(jobs, states) if s.status != "done"]
+    lines = [f"{title}: {len(jobs)} runs ({len(jobs) - len(todo)} done, {len(todo)} to do)"]
+    total = sum(s.budget for s in states)
+    left = {j.run_dir: max(0, s.budget - s.step) for j, s in todo}
+    if total:
+        lines.append(f"env steps: {total:,} in total, {sum(left.values()):,} to do")
+    bench = load_benchmarks(bench_dir)
+    groups: dict[tuple[str, str], list[Job]] = defaultdict(list)
+    for j, _ in todo:
+        if j.budget:
+            groups[(j.method, j.profile)].append(j)
+    if groups:
+        lines.append(f"projected hours of the runs to do (training-loop env steps/s from {bench_dir}/*.json, "
+                     f"measured on walker_walk; one run per process at the benchmark's threads):")
+        lines.append(f"  {'method':<13} {'profile':<8} {'runs':>5} {'env steps':>12} {'CPU hours':>13} {'GPU hours':>13}")
+        sums = {"cpu": [0.0, 0], "gpu": [0.0, 0]}
+        for (method, profile), group in sorted(groups.items()):
+            steps = sum(left[j.run_dir] for j in group)
+            cells = {}
+            for kind in ("cpu", "gpu"):
+                h = _hours(steps, bench.get((method, profile, kind)))
+                cells[kind] = _fmt_h(h)
+                if h is None:
+                    sums[kind][1] += len(group)
+                else:
+                    sums[kind][0] += h
+            lines.append(f"  {method:<13} {profile:<8} {len(group):>5} {steps:>12,} {cells['cpu']:>13} {cells['gpu']:>13}")
+        n = sum(len(g) for g in groups.values())
+        tot = {k: "no benchmark" if v[1] == n else f"{v[0]:.3g}" + (f" (+{v[1]} runs with no benchmark)" if v[1] else "")
+               for k, v in sums.items()}
+        lines.append(f"  total CPU hours {tot['cpu']}; GPU hours {tot['gpu']}")
+    lines.append(f"backend: {backend}")
+    for j, s in zip(jobs, states):
+        progress = f"{s.step:,} / {s.budget:,}" if s.budget else ""
+        extra = f" (log: {s.log})" if s.status == "failed" else ""
+        waits = f" [after {', '.join(j.depends)}]" if j.depends and s.status != "done" else ""
+        lines.append(f"  {s.status:<12} {j.run_dir}  {progress}{waits}{extra}")
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- running
+def _threads(args) -> int:
+    if args.threads_per_worker is not None:
+        return max(0, args.threads_per_worker)
+    if args.backend == "slurm":
+        return args.cpus
+    return max(1, (os.cpu_count() or 1) // max(1, args.workers))
+
+
+def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
+    """Run the jobs on the chosen backend; returns what happened."""
+    threads = _threads(args)
+    if args.backend == "local":
+        return run_local(jobs, workers=args.workers, threads=threads, progress=not args.no_progress)
+    from reproduce.slurm import SlurmOptions, run_slurm
+
+    opts = SlurmOptions(partition=args.partition, time_min=args.time, gpus=args.gpus, cpus=args.cpus, mem_gb=args.mem,
+                        array_parallelism=args.array_parallelism, max_requeues=args.max_requeues,
+                        poll_s=args.poll_s)
+    return run_slurm(jobs, Path(args.runs) / "slurm" / name, opts, name=f"moser-{name}", threads=threads,
+                     progress=not args.no_progress)
+
+
+def collect_results(experiment: str, runs, args) -> None:
+    """results/<experiment>.csv from the finished runs (reproduce.results.collect), if that module exists."""
+    try:
+        from reproduce.results import collect
+    except ModuleNotFoundError as err:
+        if err.name not in ("reproduce.results",):
+            raise
+        print(f"[sweep] reproduce.results is not available; {args.results}/{experiment}.csv not written")
+        return
+    from reproduce.sweep import is_done
+
+    done = [r for r in runs if is_done(r.run_dir(args.runs))]
+    path = collect(experiment, done, root=args.runs, out=args.results)
+    print(f"[sweep] {len(done)} finished runs collected into {path}")
+
+
+def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
+    """Dry-run or run the RunSpecs, then collect the finished runs of `collect` (default: these
+    runs, as results/<experiment>.csv); exit code 0 when every run finished."""
+    from moser.config import ConfigError
+
+    try:
+        jobs = [train_job(r, args.runs) for r in runs]
+    except ConfigError as err:
+        return _error(f"reproduce {experiment}", err)
+    title = f"{experiment}, profile {args.profile}, {len({r.seed for r in runs})} seed(s)"
+    if args.dry_run:
+        backend = (f"local, {args.workers} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
+                   f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")
+        print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
+        return 0
+    try:
+        report = run_jobs(jobs, args, experiment)
+    except RuntimeError as err:  # no SLURM, squeue failing
+        return _error(f"reproduce {experiment}", err)
+    except KeyboardInterrupt:
+        print(f"reproduce {experiment}: interrupted; the same command again resumes every run", file=sys.stderr)
+        return 130
+    print(report.summary())
+    collect_results(*(collect or (experiment, runs)), args)
+    return 0 if report.ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`reproduce <experiment> [options]`: argv[0] is the experiment's name."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    name = argv[0] if argv else ""
+    prog = f"reproduce {name or '<experiment>'}"
+    if name not in EXPERIMENTS:
+        return _error("reproduce", ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}"))
+    exp = EXPERIMENTS[name]
+    p = argparse.ArgumentParser(prog=prog, description=f"{exp.figure}: {exp.description}.\n\n{__doc__}",
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    selection_options(p)
+    sweep_options(p)
+    args = p.parse_args(argv[1:])
+    try:
+        runs = plan(name, args.profile, args.seeds, args.tasks, args.methods)
+        _check_selection(name, runs, args.tasks, args.methods)
+    except ExperimentError as err:
+        return _error(prog, err)
+    return sweep(name, runs, args)
+
+
+def _check_selection(name: str, runs, tasks, methods) -> None:
+    """A --tasks/--methods name that is registered but not part of the experiment is an error too."""
+    full = plan(name, "smoke", 1)
+    for what, chosen, key in (("method", methods, "method"), ("task", tasks, "task")):
+        have = list(dict.fromkeys(getattr(r, key) for r in full))
+        bad = [c for c in chosen or () if c not in have]
+        if bad:
+            raise ExperimentError(f"{what} {', '.join(map(repr, bad))} is not part of {name}; its {what}s: {', '.join(have)}")
+    if not runs:
+        raise ExperimentError(f"--tasks/--methods leave no runs of {name}")
+
+
+def ablation_main(argv: list[str] | None = None) -> int:
+    """`reproduce ablation --remove amim|nfp|frm|vwm`: MOSER default + that ablation on the DMC tasks (Table 2)."""
+    p = argparse.ArgumentParser(prog="reproduce ablation", formatter_class=argparse.RawDescriptionHelpFormatter,
+                                description="One MOSER ablation (Fig. 5a, appendix Table 2): the default MOSER runs "
+                                            "and the runs without one part, on the DMC tasks; results go to "
+                                            "results/table2.csv.\n\n" + (__doc__ or ""))
+    p.add_argument("--remove", required=True, help=f"one of {', '.join(ABLATIONS)}")
+    selection_options(p, methods=False)
+    sweep_options(p)
+    args = p.parse_args(argv)
+    if args.remove not in ABLATIONS:
+        return _error("reproduce ablation", ExperimentError(f"unknown part {args.remove!r}; valid: {', '.join(ABLATIONS)}"))
+    args.methods = None
+    try:
+        runs = [r for r in plan("fig5a", args.profile, args.seeds, args.tasks) if r.variant in ("", f"-{args.remove}")]
+    except ExperimentError as err:
+        return _error("reproduce ablation", err)
+    # Table 2 gathers every ablation run so far, not only this one's.
+    return sweep(f"ablation-{args.remove}", runs, args, collect=("table2", plan("table2", args.profile, args.seeds, args.tasks)))
+
+
+def fig1_main(argv: list[str] | None = None) -> int:
+    """`reproduce fig1`: its own pipeline (reproduce.fig1.main); with sweep options (--workers,
+    --backend, --dry-run, ...) its teacher and (viewpoint, seed) runs go through the sweep runner
+    first, and fig1.main then collects and plots (skipping every finished run)."""
+    from reproduce import fig1
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not any(a.split("=")[0] in SWEEP_FLAGS for a in argv):
+        return fig1.main(argv)
+    p = argparse.ArgumentParser(prog="reproduce fig1", add_help=False, allow_abbrev=False)  # --threads is fig1's
+    p.add_argument("--profile", default="smoke", choices=fig1.PROFILE_NAMES)
+    p.add_argument("--seeds", type=int, default=None)
+    p.add_argument("--viewpoints", default=None)
+    p.add_argument("--out", default="results")
+    p.add_argument("--runs", default="runs", help="root of submitit's folder (slurm)")
+    sweep_options(p)
+    args, rest = p.parse_known_args(argv)
+    try:
+        seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
+        jobs = fig1_jobs(args.profile, seeds, args.viewpoints.split(",") if args.viewpoints else None, args.out)
+    except ValueError as err:
+        return _error("reproduce fig1", err)
+    if args.dry_run:
+        print(format_plan(f"fig1, profile {args.profile}, {seeds} seed(s)", jobs, [run_state(j) for j in jobs],
+                          args.bench, args.backend))
+        return 0
+    report = run_jobs(jobs, args, "fig1")
+    print(report.summary())
+    if not report.ok:
+        return 1
+    own = ["--profile", args.profile, "--out", args.out, "--seeds", str(seeds)]
+    own += ["--viewpoints", args.viewpoints] if args.viewpoints else []
+    return fig1.main(own + rest)  # every run is finished: fig1.main skips them, collects and plots
+
+
+# ----------------------------------------------------------------------------- status
+def _scan(root: str) -> list[Job]:
+    """Every run directory under `root` (runs/<method>/<task>/<profile>/<variant>/seed<k>)."""
+    jobs = []
+    for cfg in sorted(Path(root).glob("*/*/*/*/seed*/config.json")):
+        try:
+            budget = int(json.loads(cfg.read_text()).get("total_env_steps", 0))
+        except (OSError, ValueError):
+            budget = 0
+        method, _, profile = cfg.parts[-6:-3]
+        jobs.append(Job(str(cfg.parent), "reproduce.sweep:train_run", budget=budget, method=method, profile=profile))
+    return jobs
+
+
+def status_main(argv: list[str] | None = None) -> int:
+    """`reproduce status [<experiment>]`: each run done / running / stopped / failed / not started."""
+    p = argparse.ArgumentParser(prog="reproduce status", description=status_main.__doc__)
+    p.add_argument("experiment", nargs="?", default=None,
+                   help=f"fig1, one of {', '.join(EXPERIMENTS)}, or ablation-<part>; default: every run under --runs")
+    selection_options(p)
+    p.add_argument("--out", default="results", help="fig1 only: its results folder (default results)")
+    args = p.parse_args(argv)
+    try:
+        if args.experiment is None:
+            jobs, title = _scan(args.runs), f"every run under {args.runs}/"
+        elif args.experiment == "fig1":
+            from reproduce import fig1
+
+            try:
+                seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
+                jobs = fig1_jobs(args.profile, seeds, None, args.out)
+            except ValueError as err:
+                raise ExperimentError(str(err)) from None
+            title = f"fig1, profile {args.profile}"
+        else:
+            name = args.experiment
+            part = name.removeprefix("ablation-") if name.startswith("ablation-") else None
+            if part is not None and part not in ABLATIONS:
+                raise ExperimentError(f"unknown part {part!r}; valid: {', '.join(ABLATIONS)}")
+            runs = plan("fig5a" if part else name, args.profile, args.seeds, args.tasks, args.methods)
+            if part:
+                runs = [r for r in runs if r.variant in ("", f"-{part}")]
+            jobs, title = [train_job(r, args.runs) for r in runs], f"{name}, profile {args.profile}"
+    except ExperimentError as err:
+        return _error("reproduce status", err)
+    states = [run_state(j) for j in jobs]
+    counts = defaultdict(int)
+    for s in states:
+        counts[s.status] += 1
+    order = ("done", "running", "stopped", "failed", "not started")
+    print(f"{title}: {len(jobs)} runs: " + ", ".join(f"{counts[k]} {k}" for k in order))
+    for j, s in zip(jobs, states):
+        steps = f"step {s.step:,} / {s.budget:,}" if s.budget else ""
+        extra = f" (log: {s.log}) {s.reason}" if s.status == "failed" else (f" (log: {s.log})" if s.log and
+                                                                            s.status in ("running", "stopped") else "")
+        print(f"  {s.status:<12} {j.run_dir}  {steps}{extra}")
+    return 0
+
+
+def plot_main(argv: list[str] | None = None) -> int:
+    """`reproduce plot <experiment> [--from CSV]`: figures and tables from CSVs (reproduce.plots.main)."""
+    try:
+        from reproduce.plots import main as plots_main
+    except ModuleNotFoundError as err:
+        if err.name != "reproduce.plots":
+            raise
+        print("reproduce plot: reproduce.plots is not available in this checkout", file=sys.stderr)
+        return 2
+    return int(plots_main(list(sys.argv[1:] if argv is None else argv)) or 0)
+

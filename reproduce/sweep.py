@@ -1,0 +1,447 @@
+"""The sweep runner: jobs, their state on disk, and the local bounded process pool.
+
+A job is one resumable unit of work with a run directory: a callable 'module:function' target
+with keyword arguments, the file that marks it finished, and the run directories it depends on.
+A RunSpec of reproduce/experiments.py is one kind (``train_job``: the method's one trainer); a
+Fig. 1 (viewpoint, seed) run and its cached teacher are others (``fig1_jobs``). Both backends
+(this module's local pool, reproduce/slurm.py) take the same list of jobs and call ``execute``.
+
+Why a pool of our own: submitit's LocalExecutor starts every job at once, and EGL contexts do
+not survive fork, so every worker is a fresh 'spawn' process that builds its envs itself and
+exits after one job. A worker holds an flock on <run_dir>/.sweep.lock while it trains, so two
+sweeps never train one run at once (that would duplicate CSV rows), and `reproduce status` can
+tell a running run from a stopped one. Importing this module imports neither torch nor dm_control.
+"""
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import multiprocessing.connection
+import os
+import signal
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator
+
+from reproduce.registry import RunSpec, load, method_config
+
+LOCK = ".sweep.lock"
+BUSY = 75  # worker exit code (EX_TEMPFAIL): another process holds the run's lock
+DEFAULT_ROOT = "runs"  # RunSpec.run_dir()'s default root, used in RunSpec.depends and camera.from_run
+
+
+@dataclass(frozen=True)
+class Job:
+    """One resumable unit of a sweep: ``load(target)(**kwargs, threads=T)`` trains `run_dir`."""
+
+    run_dir: str
+    target: str
+    """'module:function'; called with the kwargs plus threads=<torch threads per worker, 0 = default>."""
+    kwargs: tuple[tuple[str, Any], ...] = ()
+    depends: tuple[str, ...] = ()
+    """Run directories that must be finished (their done_file present) before this job starts."""
+    budget: int = 0
+    """Env steps the job trains (0: not counted in env steps, e.g. Fig. 1's runs)."""
+    method: str = ""
+    """Method and profile: the key of the benchmarks a dry run projects hours from."""
+    profile: str = ""
+    done_file: str = "DONE"
+    label: str = ""
+    """Short name for messages."""
+
+    @property
+    def name(self) -> str:
+        return self.label or self.run_dir
+
+
+# ----------------------------------------------------------------------------- job kinds
+def _reroot(path: str, root: str) -> str:
+    """A RunSpec path under the default root ('runs/...') moved under `root`."""
+    if root == DEFAULT_ROOT or not path.startswith(DEFAULT_ROOT + "/"):
+        return path
+    return root.rstrip("/") + path[len(DEFAULT_ROOT):]
+
+
+def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
+    """The job of one RunSpec: reproduce.train.run_method on its method's config, in run.run_dir(root)."""
+    source = "camera.from_run="
+    overrides = tuple(source + _reroot(o[len(source):], root) if o.startswith(source) else o for o in run.overrides)
+    # camera.from_run is resolved when the run starts (its source may not be finished yet); the
+    # budget does not depend on it.
+    planned = [o for o in overrides if not o.startswith(source)]
+    budget = method_config(run.method, run.profile, planned, task=run.task, seed=run.seed).total_env_steps
+    kwargs = dict(method=run.method, task=run.task, seed=run.seed, profile=run.profile, overrides=overrides,
+                  run_dir=run.run_dir(root))
+    label = f"{run.method}/{run.task}/{run.variant or 'default'}/seed{run.seed}"
+    return Job(run.run_dir(root), "reproduce.sweep:train_run", tuple(kwargs.items()),
+               tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, "DONE", label)
+
+
+def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[str, ...], run_dir: str,
+              threads: int = 0) -> None:
+    """Worker target of a RunSpec job: build the method's config and train (or resume) the run."""
+    from reproduce.train import run_method
+
+    extra = [f"threads={threads}"] if threads else []  # a resumable change (moser.config.RESUMABLE_CHANGES)
+    cfg = method_config(method, profile, [*overrides, *extra], task=task, seed=seed)
+    run_method(method, cfg, run_dir)
+
+
+def fig1_jobs(profile: str, seeds: int, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
+    """Fig. 1 as jobs: its cached state teacher first, then one job per (viewpoint, seed) that depends on it."""
+    from reproduce import fig1
+
+    teacher = str(fig1.teacher_dir(Path(out), profile))
+    jobs = [Job(teacher, "reproduce.sweep:fig1_teacher", (("profile", profile), ("out", out)), profile=profile,
+                done_file="teacher.json", label=f"fig1/{profile}/teacher")]
+    for run in fig1.plan(profile, seeds, viewpoints):
+        jobs.append(Job(str(run.run_dir(Path(out))), "reproduce.sweep:fig1_run",
+                        (("profile", profile), ("viewpoint", run.viewpoint), ("seed", run.seed), ("out", out)),
+                        (teacher,), profile=profile, done_file="result.json",
+                        label=f"fig1/{run.viewpoint}/seed{run.seed}"))
+    return jobs
+
+
+def _torch_threads(threads: int) -> None:
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
+def fig1_teacher(profile: str, out: str, threads: int = 0) -> None:
+    """Worker target: train (or load) Fig. 1's state teacher of `profile`."""
+    from reproduce import fig1
+
+    _torch_threads(threads)
+    fig1.ensure_teacher(fig1.get_profile(profile), Path(out))
+
+
+def fig1_run(profile: str, viewpoint: str, seed: int, out: str, threads: int = 0) -> None:
+    """Worker target: one Fig. 1 (viewpoint, seed) run (reproduce.fig1.run_one)."""
+    from reproduce import fig1
+
+    _torch_threads(threads)
+    fig1.run_one(fig1.Fig1Run(profile, viewpoint, seed), Path(out))
+
+
+# ----------------------------------------------------------------------------- state on disk
+@dataclass
+class RunState:
+    """What a run directory says about its job."""
+
+    status: str
+    """'done', 'running' (its lock is held), 'failed' (FAILED file), 'stopped' (has progress, not
+    running: killed, timed out or not resumed yet) or 'not started'."""
+    step: int = 0
+    budget: int = 0
+    log: str | None = None
+    reason: str = ""
+
+
+def last_step(run_dir: str | Path) -> int:
+    """The env step of the last complete row of <run_dir>/train.csv (0 when there is none)."""
+    path = Path(run_dir) / "train.csv"
+    try:
+        with open(path, "rb") as fh:
+            header = fh.readline().decode().strip().split(",")
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, fh.tell() - 65536))  # a row is far shorter than 64 KiB
+            lines = fh.read().decode(errors="replace").splitlines()
+    except OSError:
+        return 0
+    col = header.index("step") if "step" in header else 0
+    for line in reversed(lines[1:] if len(lines) > 1 else []):
+        fields = line.split(",")
+        if len(fields) == len(header):
+            try:
+                return int(float(fields[col]))
+            except ValueError:
+                continue
+    return 0
+
+
+def log_path(run_dir: str | Path) -> str | None:
+    """The newest log beside a run: log.txt (local pool) or slurm-<job>.out (SLURM)."""
+    d = Path(run_dir)
+    logs = [p for p in [d / "log.txt", *d.glob("slurm-*.out")] if p.exists()]
+    return str(max(logs, key=lambda p: p.stat().st_mtime)) if logs else None
+
+
+def _budget(job: Job) -> int:
+    import json
+
+    try:  # the saved config wins: total_env_steps may be raised on resume
+        return int(json.loads((Path(job.run_dir) / "config.json").read_text()).get("total_env_steps", job.budget))
+    except (OSError, ValueError, AttributeError):
+        return job.budget
+
+
+def is_done(run_dir: str | Path, done_file: str = "DONE") -> bool:
+    return (Path(run_dir) / done_file).exists()
+
+
+def lock_held(run_dir: str | Path) -> bool:
+    """Whether another process holds the run's sweep lock (it is training now)."""
+    import fcntl
+
+    path = Path(run_dir) / LOCK
+    if not path.exists():
+        return False
+    with open(path, "a") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    return False
+
+
+def run_state(job: Job) -> RunState:
+    """The job's state from its run directory only (no scheduler is asked)."""
+    d = Path(job.run_dir)
+    budget = _budget(job)
+    if not d.exists():
+        return RunState("not started", 0, budget)
+    step, log = last_step(d), log_path(d)
+    if is_done(d, job.done_file):
+        return RunState("done", max(step, budget) if job.budget else 0, budget, log)
+    if lock_held(d):
+        return RunState("running", step, budget, log)
+    if (d / "FAILED").exists():
+        lines = (d / "FAILED").read_text().strip().splitlines()
+        return RunState("failed", step, budget, log, lines[-1] if lines else "")
+    started = step > 0 or any((d / n).exists() for n in ("checkpoint.pt", "checkpoint.prev.pt", "train.csv"))
+    return RunState("stopped" if started else "not started", step, budget, log)
+
+
+# ----------------------------------------------------------------------------- one job
+@contextlib.contextmanager
+def run_lock(run_dir: Path, wait_s: float = 0.0) -> Iterator[bool]:
+    """Hold <run_dir>/.sweep.lock; yields False if another process holds it for more than `wait_s`."""
+    import fcntl
+
+    with open(run_dir / LOCK, "a") as fh:
+        deadline = time.time() + wait_s
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                if time.time() >= deadline:
+                    yield False
+                    return
+                time.sleep(1.0)
+        try:
+            yield True
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def execute(job: Job, threads: int = 0, wait_s: float = 0.0) -> int:
+    """Run one job in this process: 0 when its run is finished, BUSY when another process trains
+    it, 1 when it failed (FAILED in the run directory says why; the traceback goes to stdout)."""
+    rd = Path(job.run_dir)
+    rd.mkdir(parents=True, exist_ok=True)
+    with run_lock(rd, wait_s) as locked:
+        if not locked:
+            print(f"[sweep] {job.name}: another process holds {rd / LOCK}; not started", flush=True)
+            return BUSY
+        if is_done(rd, job.done_file):
+            return 0
+        (rd / "FAILED").unlink(missing_ok=True)  # from an earlier attempt; this one decides anew
+        print(f"[sweep] {time.strftime('%Y-%m-%d %H:%M:%S')} start {job.name} (pid {os.getpid()}, "
+              f"threads {threads or 'default'})", flush=True)
+        try:
+            load(job.target)(**dict(job.kwargs), threads=threads)
+        except Exception as err:  # noqa: BLE001 - any error fails this run only; SystemExit (SLURM requeue) passes
+            traceback.print_exc()
+            sys.stdout.flush()
+            if not (rd / "FAILED").exists():
+                (rd / "FAILED").write_text(f"{type(err).__name__}: {err}\n")
+            return 1
+        if not is_done(rd, job.done_file):
+            (rd / "FAILED").write_text(f"the job returned but {rd / job.done_file} is missing\n")
+            return 1
+    print(f"[sweep] {time.strftime('%Y-%m-%d %H:%M:%S')} finished {job.name}", flush=True)
+    return 0
+
+
+def _die_with_parent() -> None:
+    # A worker must not outlive a killed sweep: an orphan would keep training while the rerun
+    # sees the run as busy. PR_SET_PDEATHSIG (Linux) kills it with its parent.
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+
+
+def _worker_main(job: Job, threads: int) -> None:
+    """Entry of a spawned worker: log to <run_dir>/log.txt (append), set threads, run the job."""
+    _die_with_parent()
+    if threads:  # before torch is imported: its OpenMP pool reads these
+        for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ[var] = str(threads)
+    rd = Path(job.run_dir)
+    rd.mkdir(parents=True, exist_ok=True)
+    fd = os.open(rd / "log.txt", os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    os.dup2(fd, 1)
+    os.dup2(fd, 2)  # C-level output (EGL, torch) lands there too
+    os.close(fd)
+    sys.stdout.reconfigure(line_buffering=True)
+    sys.stderr.reconfigure(line_buffering=True)
+    sys.exit(execute(job, threads))
+
+
+# ----------------------------------------------------------------------------- local pool
+@dataclass
+class SweepReport:
+    """What a sweep did: run dirs done, failed (with their log), skipped (with why), busy."""
+
+    done: list[str] = field(default_factory=list)
+    failed: list[tuple[str, str | None]] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    busy: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not (self.failed or self.skipped or self.busy)
+
+    def summary(self) -> str:
+        """Plain-text summary, one line per problem."""
+        lines = [f"{len(self.done)} done, {len(self.failed)} failed, {len(self.skipped)} skipped, "
+                 f"{len(self.busy)} busy elsewhere"]
+        lines += [f"  failed: {d} (log: {log})" for d, log in self.failed]
+        lines += [f"  skipped: {d}: {why}" for d, why in self.skipped]
+        lines += [f"  busy: {d} (another process trains it; `reproduce status` shows it)" for d in self.busy]
+        return "\n".join(lines)
+
+
+class Progress:
+    """A tqdm bar over the sweep's env steps, its description counting runs done."""
+
+    def __init__(self, jobs: list[Job], enabled: bool = True, every_s: float = 2.0):
+        from tqdm import tqdm
+
+        self.jobs, self.every_s, self._last = jobs, every_s, 0.0
+        total = sum(j.budget for j in jobs)
+        tty = sys.stderr.isatty()
+        # Redrawn every second on a terminal; every 30 s in a log file (a SLURM submitter's nohup.out).
+        self.bar = tqdm(total=total or None, unit=" env steps", unit_scale=True, file=sys.stderr, disable=not enabled,
+                        mininterval=1.0 if tty else 30.0, dynamic_ncols=True)
+        self.update(force=True)
+
+    def update(self, force: bool = False) -> None:
+        """Re-read the run directories (at most every `every_s` seconds)."""
+        if not force and time.time() - self._last < self.every_s:
+            return
+        self._last = time.time()
+        done = sum(is_done(j.run_dir, j.done_file) for j in self.jobs)
+        steps = sum(j.budget if is_done(j.run_dir, j.done_file) else min(last_step(j.run_dir), j.budget)
+                    for j in self.jobs if j.budget)
+        self.bar.set_description(f"runs {done}/{len(self.jobs)} done", refresh=False)
+        self.bar.update(steps - self.bar.n)  # respects mininterval
+
+    def write(self, text: str) -> None:
+        self.bar.write(text, file=sys.stdout)
+
+    def close(self) -> None:
+        self.update(force=True)
+        self.bar.refresh()
+        self.bar.close()
+
+
+def dependency_verdict(job: Job, by_dir: dict[str, Job], failed: set[str], pending: set[str]) -> str | None:
+    """None when the job may start, 'wait' while a dependency is still to run, else why it is skipped."""
+    for dep in job.depends:
+        if is_done(dep, by_dir[dep].done_file if dep in by_dir else "DONE"):
+            continue
+        if dep in failed:
+            return f"its dependency {dep} did not finish in this sweep (failed, skipped or busy elsewhere)"
+        if dep in pending:
+            return "wait"
+        return f"it depends on {dep}, which is neither finished nor part of this sweep"
+    return None
+
+
+def run_local(jobs: list[Job], workers: int = 1, threads: int = 0, retries: int = 1, progress: bool = True,
+              poll_s: float = 0.5) -> SweepReport:
+    """Run the jobs not yet done in at most `workers` spawned processes, dependencies first.
+
+    A failed job is retried `retries` times in this call, then reported with its log. A job whose
+    dependency failed is skipped. Killing this process kills its workers (PR_SET_PDEATHSIG);
+    rerunning the same sweep resumes every run from its checkpoint.
+    """
+    ctx = mp.get_context("spawn")
+    by_dir = {j.run_dir: j for j in jobs}
+    report = SweepReport()
+    todo: list[Job] = []
+    for job in jobs:
+        if is_done(job.run_dir, job.done_file):
+            report.done.append(job.run_dir)
+        else:
+            todo.append(job)
+    running: dict[str, tuple[Any, Job]] = {}
+    attempts: dict[str, int] = {}
+    failed: set[str] = set()
+    bar = Progress(jobs, enabled=progress)
+    try:
+        while todo or running:
+            pending = {j.run_dir for j in todo} | set(running)
+            for job in list(todo):
+                if len(running) >= max(1, workers):
+                    break
+                verdict = dependency_verdict(job, by_dir, failed, pending - {job.run_dir})
+                if verdict == "wait":
+                    continue
+                todo.remove(job)
+                if verdict is not None:
+                    failed.add(job.run_dir)
+                    report.skipped.append((job.run_dir, verdict))
+                    bar.write(f"[sweep] skipped {job.name}: {verdict}")
+                    continue
+                attempts[job.run_dir] = attempts.get(job.run_dir, 0) + 1
+                proc = ctx.Process(target=_worker_main, args=(job, threads), name=f"sweep:{job.name}")
+                proc.start()
+                running[job.run_dir] = (proc, job)
+                bar.write(f"[sweep] started {job.name} (log: {Path(job.run_dir) / 'log.txt'})")
+            if not running and todo:  # every job left waits on another one left: a dependency cycle
+                for job in todo:
+                    report.skipped.append((job.run_dir, "its dependencies wait on each other"))
+                todo.clear()
+            if running:
+                mp.connection.wait([p.sentinel for p, _ in running.values()], timeout=poll_s)
+            for rd, (proc, job) in list(running.items()):
+                if proc.exitcode is None:
+                    continue
+                proc.join()
+                del running[rd]
+                if proc.exitcode == 0 and is_done(rd, job.done_file):
+                    report.done.append(rd)
+                    bar.write(f"[sweep] done {job.name}")
+                elif proc.exitcode == BUSY:
+                    failed.add(rd)  # its dependents cannot start in this sweep
+                    report.busy.append(rd)
+                    bar.write(f"[sweep] {job.name} is being trained by another process; left to it")
+                else:
+                    if not (Path(rd) / "FAILED").exists():  # a crash (signal, OOM kill) writes nothing itself
+                        (Path(rd) / "FAILED").write_text(f"worker exited with code {proc.exitcode}\n")
+                    if attempts[rd] <= retries:
+                        bar.write(f"[sweep] {job.name} failed (exit {proc.exitcode}, log: {log_path(rd)}); retrying once")
+                        todo.insert(0, job)
+                    else:
+                        failed.add(rd)
+                        report.failed.append((rd, log_path(rd)))
+                        bar.write(f"[sweep] {job.name} FAILED (exit {proc.exitcode}); log: {log_path(rd)}")
+            bar.update()
+    finally:
+        for proc, _ in running.values():  # an interrupted sweep (Ctrl-C, an error) stops its workers
+            proc.kill()
+            proc.join()
+        bar.close()
+    return report

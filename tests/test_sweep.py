@@ -1,0 +1,210 @@
+"""The sweep runner and its command line: a real smoke sweep through the local pool (2 workers),
+killed midway with SIGKILL to its process group and run again; the corrupt-checkpoint fallback;
+failures, retries, dependencies and busy runs; bad input and the dry run (no training)."""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from reproduce import cli
+from reproduce.sweep import BUSY, Job, run_local, run_lock, run_state
+from runtools import rows, run_train
+
+SWEEP = ["fig3", "--profile", "smoke", "--tasks", "walker_walk", "--methods", "moser", "mf_multiview"]
+RUNS = {m: Path(f"runs/{m}/walker_walk/smoke/default/seed0") for m in ("moser", "mf_multiview")}
+
+
+def reproduce(cwd: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "reproduce", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def expected_eval_steps(method: str) -> list[int]:
+    """Evaluation steps of a smoke run on walker_walk, from the schedule (not from the trainer):
+    one evaluation at step 0, then at the first episode end at or past each eval_every multiple,
+    and at the end."""
+    from moser.envs.tasks import get_task
+    from reproduce.registry import method_config
+
+    cfg, task = method_config(method, "smoke", task="walker_walk"), get_task("walker_walk")
+    episode = task.episode_steps * task.action_repeat
+    steps, s, next_eval = [0], 0, cfg.eval_every_env_steps
+    while s < cfg.total_env_steps:
+        s += episode
+        if s >= next_eval or s >= cfg.total_env_steps:
+            steps.append(s)
+            next_eval = (s // cfg.eval_every_env_steps + 1) * cfg.eval_every_env_steps
+    return steps
+
+
+@pytest.fixture(scope="module")
+def killed_and_resumed(tmp_path_factory) -> Path:
+    """The smoke sweep killed (SIGKILL to its process group) after a mid-run checkpoint, then rerun to the end."""
+    cwd = tmp_path_factory.mktemp("sweep")
+    cmd = [sys.executable, "-m", "reproduce", *SWEEP, "--workers", "2"]
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)  # its own process group: the workers are in it
+    t0, deadline = time.time(), time.time() + 400
+    logs = [cwd / r / "log.txt" for r in RUNS.values()]
+    while not any(p.exists() and "[checkpoint] env step 1,000" in p.read_text() for p in logs):
+        assert proc.poll() is None and time.time() < deadline, proc.stdout.read()
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    killed_after = time.time() - t0
+    assert not all((cwd / r / "DONE").exists() for r in RUNS.values()), "the kill came too late"
+    (cwd / "status_after_kill.txt").write_text(reproduce(cwd, "status", *SWEEP).stdout)
+    t1 = time.time()
+    again = reproduce(cwd, *SWEEP, "--workers", "2")
+    assert again.returncode == 0, again.stdout[-3000:] + again.stderr[-3000:]
+    assert "2 done, 0 failed" in again.stdout
+    print(f"smoke sweep: killed after {killed_after:.0f} s, rerun finished in {time.time() - t1:.0f} s")
+    return cwd
+
+
+def test_killed_sweep_resumes_with_no_duplicate_and_no_missing_row(killed_and_resumed: Path):
+    cwd = killed_and_resumed
+    assert any("[resume]" in (cwd / r / "log.txt").read_text() for r in RUNS.values())
+    for method, run in RUNS.items():
+        steps = [int(float(r["step"])) for r in rows(cwd / run / "eval.csv")]
+        assert steps == expected_eval_steps(method), (method, steps)
+        train_steps = [int(float(r["step"])) for r in rows(cwd / run / "train.csv")]
+        assert train_steps == expected_eval_steps(method)[1:], (method, train_steps)  # one row per episode
+    results = cwd / "results" / "fig3.csv"
+    if results.exists():  # reproduce.results is in this checkout
+        with open(results, newline="") as fh:
+            keys = Counter((r["method"], r["task"], r["seed"], int(float(r["step"]))) for r in csv.DictReader(fh))
+        assert set(keys.values()) == {1}, "duplicate rows"
+        assert set(keys) == {(m, "walker_walk", "0", s) for m in RUNS for s in expected_eval_steps(m)}
+
+
+def test_rerun_of_a_finished_sweep_trains_nothing_and_status_says_done(killed_and_resumed: Path):
+    cwd = killed_and_resumed
+    after_kill = (cwd / "status_after_kill.txt").read_text()
+    assert "stopped" in after_kill and "step 1,000 / 1,200" in after_kill, after_kill
+    before = {m: (cwd / r / "eval.csv").read_text() for m, r in RUNS.items()}
+    again = reproduce(cwd, *SWEEP, "--workers", "2", "--no-progress")
+    assert again.returncode == 0 and "2 done, 0 failed" in again.stdout and "started" not in again.stdout
+    assert before == {m: (cwd / r / "eval.csv").read_text() for m, r in RUNS.items()}
+    status = reproduce(cwd, "status", *SWEEP)
+    assert status.returncode == 0 and "2 runs: 2 done, 0 running, 0 stopped, 0 failed, 0 not started" in status.stdout
+    dry = reproduce(cwd, *SWEEP, "--dry-run")
+    assert "2 runs (2 done, 0 to do)" in dry.stdout and "0 to do" in dry.stdout
+
+
+def test_corrupt_checkpoint_falls_back_to_the_previous_one(killed_and_resumed: Path, tmp_path: Path):
+    source = killed_and_resumed / RUNS["moser"]
+    run = tmp_path / "copy"
+    shutil.copytree(source, run, ignore=shutil.ignore_patterns(".sweep.lock"))
+    (run / "DONE").unlink()
+    ckpt = run / "checkpoint.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[: ckpt.stat().st_size // 3])  # a copy cut short
+    args = ["--method", "moser", "--task", "walker_walk", "--preset", "smoke", "--seed", "0", "--run-dir", str(run)]
+    done = run_train(*args)
+    assert f"{ckpt} cannot be loaded" in done.stdout and "Traceback" not in done.stdout + done.stderr
+    assert "resuming from the previous checkpoint" in done.stdout and "from env step 1,000" in done.stdout
+    for name in ("train.csv", "eval.csv"):  # the redone episode gives the same rows (CPU determinism)
+        assert rows(run / name) == rows(source / name), name
+    assert (run / "checkpoint.corrupt.pt").exists() and (run / "DONE").exists()
+    # Both checkpoints unreadable: a clear refusal naming them, no traceback.
+    (run / "DONE").unlink()
+    for name in ("checkpoint.pt", "checkpoint.prev.pt"):
+        (run / name).write_bytes(b"not a checkpoint")
+    bad = subprocess.run([sys.executable, "-m", "reproduce", "train", *args], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 3 and "checkpoint.prev.pt cannot be loaded" in bad.stderr, bad.stderr[-2000:]
+    assert "Traceback" not in bad.stderr
+
+
+def _bad_job(run_dir: Path, depends=()) -> Job:
+    """A job that fails at once: its config has an unknown field."""
+    kwargs = dict(method="moser", task="walker_walk", seed=0, profile="smoke", overrides=("no_such_field=1",),
+                  run_dir=str(run_dir))
+    return Job(str(run_dir), "reproduce.sweep:train_run", tuple(kwargs.items()), tuple(depends), 1200, "moser", "smoke")
+
+
+def test_failed_run_is_retried_once_then_reported_and_dependents_skipped(tmp_path: Path):
+    bad = _bad_job(tmp_path / "bad")
+    child = _bad_job(tmp_path / "child", depends=[bad.run_dir])
+    orphan = _bad_job(tmp_path / "orphan", depends=[str(tmp_path / "elsewhere")])
+    report = run_local([bad, child, orphan], workers=2, progress=False)
+    assert report.failed == [(bad.run_dir, str(tmp_path / "bad" / "log.txt"))]
+    assert dict(report.skipped) == {child.run_dir: f"its dependency {bad.run_dir} did not finish in this sweep "
+                                                   "(failed, skipped or busy elsewhere)",
+                                    orphan.run_dir: f"it depends on {tmp_path / 'elsewhere'}, which is neither "
+                                                    "finished nor part of this sweep"}
+    log = (tmp_path / "bad" / "log.txt").read_text()
+    assert log.count(f"start {bad.run_dir} ") == 2  # the attempt and one retry
+    assert "no_such_field" in (tmp_path / "bad" / "FAILED").read_text()
+    state = run_state(bad)
+    assert state.status == "failed" and state.log == str(tmp_path / "bad" / "log.txt")
+
+
+def test_a_run_trained_elsewhere_is_left_alone(tmp_path: Path):
+    job = _bad_job(tmp_path / "busy")
+    Path(job.run_dir).mkdir()
+    with run_lock(Path(job.run_dir)) as held:
+        assert held and run_state(job).status == "running"
+        report = run_local([job], progress=False)
+    assert report.busy == [job.run_dir] and not report.failed
+    assert BUSY == 75 and run_state(job).status == "not started"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["fig9"], "experiments: fig3, fig4"),
+    (["fig3", "--profile", "huge"], "unknown profile 'huge'; valid: smoke, small, paper"),
+    (["fig3", "--tasks", "walker_run"], "unknown task 'walker_run'; valid: cheetah_run"),
+    (["fig3", "--methods", "dreamer"], "unknown method 'dreamer'; valid: moser"),
+    (["fig3", "--methods", "drq"], "method 'drq' is not part of fig3; its methods: moser, sugarl"),
+    (["fig4", "--tasks", "walker_walk"], "task 'walker_walk' is not part of fig4"),
+    (["fig3", "--seeds", "0"], "--seeds must be >= 1"),
+    (["ablation", "--remove", "everything"], "unknown part 'everything'; valid: vwm, amim, nfp, frm"),
+    (["status", "fig9"], "unknown experiment 'fig9'"),
+])
+def test_bad_input_is_refused_with_the_valid_names(argv, message, capsys):
+    assert cli.main(argv) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
+    bench = tmp_path / "bench"
+    bench.mkdir()
+    rate = 50.0  # env steps per second of moser smoke; mf_multiview has no benchmark
+    (bench / "baselines.json").write_text(json.dumps({"results": [
+        {"method": "moser", "preset": "smoke", "training_loop_env_steps_per_s": rate}]}))
+    (bench / "moser_gpu.json").write_text(json.dumps({"results": [
+        {"preset": "smoke", "training_loop_env_steps_per_s": 4 * rate}]}))
+    code = ("import sys; from reproduce.cli import main; rc = main(sys.argv[1:]); "
+            "bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]; assert not bad, bad; sys.exit(rc)")
+    out = subprocess.run([sys.executable, "-c", code, *SWEEP, "--dry-run", "--bench", str(bench), "--workers", "2"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "2 runs (0 done, 2 to do)" in text and "env steps: 2,400 in total, 2,400 to do" in text
+    moser = next(line for line in text.splitlines() if line.strip().startswith("moser "))
+    assert f"{1200 / rate / 3600:.3g}" in moser and f"{1200 / (4 * rate) / 3600:.3g}" in moser
+    mf = next(line for line in text.splitlines() if line.strip().startswith("mf_multiview"))
+    assert mf.count("no benchmark") == 2
+    assert "local, 2 worker(s) x 1 torch thread(s)" in text and not (tmp_path / "runs").exists()
+    fig7 = subprocess.run([sys.executable, "-m", "reproduce", "fig7", "--dry-run", "--profile", "paper", "--seeds", "1"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert fig7.returncode == 0 and "[after runs/moser/quadruped_run/paper/default/seed0]" in fig7.stdout
+    abl = subprocess.run([sys.executable, "-m", "reproduce", "ablation", "--remove", "amim", "--dry-run"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert abl.returncode == 0 and "8 runs (0 done, 8 to do)" in abl.stdout and "/-amim/seed0" in abl.stdout
+    slurm = subprocess.run([sys.executable, "-m", "reproduce", *SWEEP, "--dry-run", "--backend", "slurm", "--gpus", "1"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert slurm.returncode == 0 and "slurm, 2 CPUs, 1 GPUs, 1440 min per job, folder runs/slurm/fig3" in slurm.stdout
+    fig1 = subprocess.run([sys.executable, "-m", "reproduce", "fig1", "--dry-run", "--viewpoints", "side_close,behind"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert fig1.returncode == 0 and "3 runs (0 done, 3 to do)" in fig1.stdout, fig1.stderr
+    assert "results/fig1/smoke/runs/behind_seed0   [after results/fig1/smoke/teacher]" in fig1.stdout
