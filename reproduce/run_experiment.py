@@ -165,19 +165,16 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
 
 
 def collect_results(experiment: str, runs, args) -> None:
-    """results/<experiment>.csv from the finished runs (reproduce.results.collect), if that module exists."""
-    try:
-        from reproduce.results import collect
-    except ModuleNotFoundError as err:
-        if err.name not in ("reproduce.results",):
-            raise
-        print(f"[sweep] reproduce.results is not available; {args.results}/{experiment}.csv not written")
-        return
+    """results/<experiment>.csv from the finished runs, then its figures and tables (reproduce.plots)."""
+    from reproduce.plots import main as plots_main
+    from reproduce.results import collect
     from reproduce.sweep import is_done
 
     done = [r for r in runs if is_done(r.run_dir(args.runs))]
     path = collect(experiment, done, root=args.runs, out=args.results)
     print(f"[sweep] {len(done)} finished runs collected into {path}")
+    if done:
+        plots_main([experiment, "--from", str(path)])
 
 
 def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
