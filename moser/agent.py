@@ -14,7 +14,10 @@ import torch
 
 from moser.config import MoserConfig
 from moser.intrinsic import SensoryBlock, block_reward
+from moser.malloc import keep_freed_memory
 from moser.motor import MotorActorCritic
+from moser.precision import describe as describe_precision
+from moser.precision import resolve_precision
 from moser.replay import SequenceReplay
 from moser.rssm import flatten_time
 from moser.sensory_sac import SensorySAC
@@ -30,10 +33,14 @@ class MoserAgent:
                  device: torch.device, rng: np.random.Generator, active_camera: bool = True):
         self.cfg, self.motor_dim, self.device, self.rng = cfg, motor_dim, device, rng
         self.active_camera = active_camera
-        self.wm = WorldModel(cfg.model, motor_dim, pixel_shape[0], pixel_shape[-1]).to(device)
-        self.motor = MotorActorCritic(self.wm.rssm.feat_size, motor_dim, cfg.motor).to(device)
+        self.autocast_dtype = resolve_precision(cfg.precision, device)  # the updates' arithmetic (None: fp32)
+        print(f"[precision] world-model and motor updates in {describe_precision(cfg.precision, device)}", flush=True)
+        self.wm = WorldModel(cfg.model, motor_dim, pixel_shape[0], pixel_shape[-1], self.autocast_dtype).to(device)
+        self.motor = MotorActorCritic(self.wm.rssm.feat_size, motor_dim, cfg.motor, self.autocast_dtype).to(device)
         self.sensory = SensorySAC(cfg.sensory, device=device) if active_camera else None
         self.replay = SequenceReplay(capacity, pixel_shape, motor_dim)
+        if device.type == "cpu":
+            keep_freed_memory()  # after the replay's allocation: moser/malloc.py
         self.updates = 0
         self._episode_stats: dict[str, list[float]] = defaultdict(list)
         self._state = None

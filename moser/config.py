@@ -192,6 +192,13 @@ class RunConfig:
     threads: int = 0
     """torch CPU threads; 0 leaves torch's default. Batch-1 acting with small nets runs much
     faster on one thread when the cores are shared (measured: 10x in smoke runs)."""
+    precision: str = "auto"
+    """Arithmetic of the training updates (moser/precision.py): 'fp32'; 'bf16' (autocast: matrix
+    products and convolutions in bf16, fp32 master weights, losses, distributions and returns in
+    fp32); 'auto' = bf16 where the device computes it natively (CUDA of compute capability >= 8,
+    or a CPU with amx_bf16 or avx512_bf16), fp32 elsewhere. The Dreamer-family updates (MOSER,
+    DreamerV2, MB-*) honour it; acting and intrinsic rewards run in fp32. Not in Table 3; the
+    release runs fp32, DreamerV2's official code mixed precision."""
     log_every_episodes: int = 1
     camera: CameraConfig = field(default_factory=CameraConfig)
 
@@ -221,7 +228,10 @@ class MoserConfig(DreamerConfig):
 
 # Fields a resumed run may change without being refused: they extend or describe a run but do
 # not change what has been computed so far.
-RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video"})
+RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video", "precision"})
+
+PRECISIONS = ("auto", "fp32", "bf16")
+"""Valid values of RunConfig.precision (and of MINE's precision)."""
 
 # Options added after runs already existed, with the value that computes what those runs did: a
 # saved config without the key resumes when the new config has exactly this value.
@@ -393,6 +403,7 @@ def validate(cfg: RunConfig) -> None:
         ("", "out_of_bounds"): ("reset", "clip"),
         ("", "render_quality"): ("paper", "fast"),
         ("", "device"): ("auto", "cpu", "cuda"),
+        ("", "precision"): PRECISIONS,
     }
     for (group, name), valid in choices.items():
         if group and not hasattr(cfg, group):

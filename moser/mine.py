@@ -40,6 +40,9 @@ import numpy as np
 import torch
 import torch.nn as nn
 
+from moser.config import PRECISIONS
+from moser.precision import autocast, resolve_precision
+
 LOSSES = ("mine", "mine_biased", "fdiv")
 NATS_PER_BIT = math.log(2.0)
 
@@ -92,6 +95,11 @@ class MineConfig:
     """Seed of the split, the initialisation and the minibatches."""
     device: str = "auto"
     """'auto' picks CUDA when available, else CPU; or any torch device string."""
+    precision: str = "fp32"
+    """Arithmetic of the statistics network's training forward (moser/precision.py): 'fp32',
+    'bf16' (autocast; T, the log-mean-exp and the moving average stay fp32) or 'auto' (bf16
+    where the device computes it natively). Held-out scores and the reported bound are always
+    computed in fp32. fp32 by default: the published MINE tables were made with it."""
     standardize: bool = True
     """Standardise vector inputs with train-split mean and std."""
     clip_std: float = 5.0
@@ -113,6 +121,8 @@ class MineConfig:
             raise ValueError(f"MineConfig: eval_fraction must be in [0, 1), got {self.eval_fraction}")
         if self.clip_std < 0:
             raise ValueError(f"MineConfig: clip_std must be >= 0 (0 = off), got {self.clip_std}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"MineConfig: precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.lr <= 0 or self.eval_every < 1 or self.eval_permutations < 1:
             raise ValueError("MineConfig: lr, eval_every and eval_permutations must be positive")
 
@@ -358,6 +368,7 @@ def estimate_mi(
         xa, xk, ya, yk = ya, yk, xa, xk
     t0 = time.perf_counter()
     dev = _resolve_device(cfg.device)
+    amp = resolve_precision(cfg.precision, dev)
     rng = np.random.default_rng(cfg.seed)
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed + 1)
@@ -392,10 +403,11 @@ def estimate_mi(
     for step in range(1, cfg.steps + 1):
         b = tr_t[torch.randint(len(tr_t), (bs,), device=dev, generator=bgen)]
         xb, yb = xt[b], yt[b]
-        fx = net.features(xb)
         perm = torch.randperm(bs, device=dev, generator=bgen)
-        tj = net.score(fx, yb).float()
-        tm = net.score(fx, yb[perm]).float()
+        with autocast(dev, amp):
+            fx = net.features(xb)
+            tj = net.score(fx, yb).float()
+            tm = net.score(fx, yb[perm]).float()
         lse = torch.logsumexp(tm, 0) - math.log(bs)  # log mean e^T_marg on this batch
         if cfg.loss == "mine":
             cur = lse.detach()
@@ -497,6 +509,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--clip-std", type=float, default=d.clip_std, help="clip standardised vectors (0 = off)")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device)
+    p.add_argument("--precision", choices=PRECISIONS, default=d.precision,
+                   help="training arithmetic: fp32, bf16 (autocast) or auto (bf16 where native); the bound is fp32")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (0 = torch's default; 1 is "
                    "much faster for these small networks on a busy machine)")
     p.add_argument("--json", help="also write the full result (with history) to this JSON file")
@@ -507,7 +521,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         x, y = _load(a.files, a.x_key, a.y_key)
         res = estimate_mi(x, y, steps=a.steps, batch_size=a.batch_size, lr=a.lr, loss=a.loss, seed=a.seed,
-                          device=a.device, t_bound=a.t_bound, clip_std=a.clip_std, progress=None if a.quiet else (lambda s: print(s, flush=True)))
+                          device=a.device, precision=a.precision, t_bound=a.t_bound, clip_std=a.clip_std, progress=None if a.quiet else (lambda s: print(s, flush=True)))
     except (ValueError, OSError) as e:
         print(f"reproduce mine: error: {e}", file=sys.stderr)
         return 2

@@ -15,6 +15,8 @@ from torch import nn
 
 from moser.config import MotorConfig
 from moser.nets import mlp
+from moser.precision import autocast, upcast
+from moser.timing import section
 from moser.rssm import RSSM, State
 
 
@@ -30,7 +32,7 @@ class TanhNormalActor(nn.Module):
     def forward(self, feat: torch.Tensor, deterministic: bool = False, mode_samples: int = 100,
                 generator: torch.Generator | None = None) -> torch.Tensor:
         """An action sample, or (deterministic) the mode estimate; `generator` feeds the mode's samples."""
-        mean, raw_std = self.net(feat).chunk(2, -1)
+        mean, raw_std = upcast(self.net(feat)).chunk(2, -1)
         mean = 5.0 * torch.tanh(mean / 5.0)
         std = F.softplus(raw_std + self.raw_init_std) + self.min_std
         if deterministic:
@@ -79,41 +81,54 @@ def frozen(*modules: nn.Module):
 class MotorActorCritic(nn.Module):
     """Actor and value network over model features, with their optimisers."""
 
-    def __init__(self, feat: int, action_dim: int, cfg: MotorConfig):
+    def __init__(self, feat: int, action_dim: int, cfg: MotorConfig, autocast_dtype: torch.dtype | None = None):
         super().__init__()
         self.cfg = cfg
+        self.autocast_dtype = autocast_dtype
+        """torch.bfloat16: the imagination and both nets' forwards run under autocast; None: fp32."""
         self.actor = TanhNormalActor(feat, action_dim, cfg)
         self.critic = mlp(feat, cfg.units, cfg.critic_layers, 1)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
 
     def value(self, feat: torch.Tensor) -> torch.Tensor:
-        return self.critic(feat).squeeze(-1)
+        return upcast(self.critic(feat).squeeze(-1))
 
     def train_step(self, rssm: RSSM, reward_head: nn.Module, start: State) -> dict[str, float]:
-        """Imagine H steps from every posterior state in `start` (N, ...) and update both nets."""
+        """Imagine H steps from every posterior state in `start` (N, ...) and update both nets.
+
+        One critic forward serves both losses: the actor's gradient flows through V(s) into the
+        imagined states (never into the critic: backward(inputs=actor parameters)), and the
+        critic's loss on V(s_0..s_{H-1}) reaches only the critic's parameters (backward(inputs=
+        critic parameters) stops at the features, as feat.detach() did).
+        """
         start = {k: v.detach() for k, v in start.items()}
-        with frozen(rssm, reward_head, self.critic):
+        actor_params, critic_params = list(self.actor.parameters()), list(self.critic.parameters())
+        with section("motor.imagine"), frozen(rssm, reward_head), autocast(start["deter"].device, self.autocast_dtype):
             states, _ = rssm.imagine(self.actor, start, self.cfg.horizon)
             feat = rssm.feat(states)  # (H+1, N, F)
-            reward = reward_head(feat[1:]).squeeze(-1)
+            reward = upcast(reward_head(feat[1:]).squeeze(-1))
             value = self.value(feat)
             returns = lambda_returns(reward, value, self.cfg.gamma, self.cfg.lam)
             weight = self.cfg.gamma ** torch.arange(self.cfg.horizon, device=feat.device, dtype=feat.dtype).unsqueeze(-1)
             actor_loss = -(weight * returns).mean()
         if not torch.isfinite(actor_loss):
             raise FloatingPointError(f"motor actor loss is {actor_loss.item()}")
-        self.actor_opt.zero_grad(set_to_none=True)
-        actor_loss.backward()
-        actor_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
-        self.actor_opt.step()
-
         target = returns.detach()
-        critic_loss = 0.5 * (weight * (self.value(feat[:-1].detach()) - target).pow(2)).mean()
-        self.critic_opt.zero_grad(set_to_none=True)
-        critic_loss.backward()
-        nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.grad_clip)
-        self.critic_opt.step()
+        critic_loss = 0.5 * (weight * (value[:-1] - target).pow(2)).mean()
+        # The critic's backward runs first and keeps the graph; the actor's then frees it as it goes.
+        with section("motor.critic_backward"):
+            self.critic_opt.zero_grad(set_to_none=True)
+            critic_loss.backward(inputs=critic_params, retain_graph=True)
+        with section("motor.actor_backward"):
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward(inputs=actor_params)
+        with section("motor.actor_step"):
+            actor_norm = nn.utils.clip_grad_norm_(self.actor.parameters(), self.cfg.grad_clip)
+            self.actor_opt.step()
+        with section("motor.critic_step"):
+            nn.utils.clip_grad_norm_(self.critic.parameters(), self.cfg.grad_clip)
+            self.critic_opt.step()
         return {"actor_loss": actor_loss.item(), "critic_loss": critic_loss.item(), "actor_grad_norm": actor_norm.item(),
                 "imag_reward": reward.mean().item(), "imag_return": returns[0].mean().item()}
 

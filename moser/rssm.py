@@ -10,15 +10,23 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from moser.precision import upcast
+
 State = dict[str, torch.Tensor]
 
 
 def sample_onehot(logits: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:
-    """Straight-through one-hot sample of independent categoricals over the last axis."""
-    probs = logits.softmax(-1)
-    flat = probs.reshape(-1, probs.shape[-1])
-    idx = torch.multinomial(flat, 1, generator=generator).squeeze(-1)
-    onehot = F.one_hot(idx, probs.shape[-1]).to(probs.dtype).reshape(probs.shape)
+    """Straight-through one-hot sample of independent categoricals over the last axis.
+
+    The class is drawn by inverse CDF, exactly the categorical: the first class whose cumulative
+    probability exceeds u * total with u ~ U[0, 1), one uniform per variable. It is several times
+    faster than torch.multinomial on CPU (which draws K exponentials per variable).
+    """
+    probs = upcast(logits).softmax(-1)
+    cdf = probs.cumsum(-1)
+    u = torch.rand(*probs.shape[:-1], 1, generator=generator, device=probs.device, dtype=probs.dtype)
+    idx = (cdf <= u * cdf[..., -1:]).sum(-1).clamp(max=probs.shape[-1] - 1)
+    onehot = F.one_hot(idx, probs.shape[-1]).to(probs.dtype)
     return onehot + probs - probs.detach()
 
 
@@ -76,11 +84,24 @@ class RSSM(nn.Module):
         stoch = state["stoch"]
         return torch.cat([stoch.reshape(*stoch.shape[:-2], -1), state["deter"]], -1)
 
+    def gru(self, x: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
+        """self.cell(x, h) written out (PyTorch's GRUCell, gate order r, z, n, same parameters).
+
+        The two matrix products may run in bf16 under autocast; the gates and the new state are
+        computed in fp32, so the recurrent state never rounds to bf16 across time steps.
+        """
+        cell, d = self.cell, self.deter
+        gi = upcast(F.linear(x, cell.weight_ih, cell.bias_ih))
+        gh = upcast(F.linear(h, cell.weight_hh, cell.bias_hh))
+        r, z = torch.sigmoid(gi[:, :2 * d] + gh[:, :2 * d]).chunk(2, -1)
+        n = torch.tanh(gi[:, 2 * d:] + r * gh[:, 2 * d:])
+        return n + z * (h - n)  # (1 - z) * n + z * h
+
     def img_step(self, state: State, action: torch.Tensor, generator: torch.Generator | None = None) -> State:
         """Prior transition p(s_t | s_{t-1}, a_{t-1})."""
         x = self.img_in(torch.cat([state["stoch"].flatten(1), action], -1))
-        deter = self.cell(x, state["deter"])
-        logits = self.prior_net(deter).reshape(-1, self.stoch, self.classes)
+        deter = self.gru(x, state["deter"])
+        logits = upcast(self.prior_net(deter)).reshape(-1, self.stoch, self.classes)
         return {"deter": deter, "logits": logits, "stoch": sample_onehot(logits, generator)}
 
     def obs_step(self, state: State, action: torch.Tensor, embed: torch.Tensor, is_first: torch.Tensor | None = None,
@@ -92,7 +113,7 @@ class RSSM(nn.Module):
                      "stoch": state["stoch"] * keep.unsqueeze(-1)}
             action = action * keep
         prior = self.img_step(state, action, generator)
-        logits = self.post_net(torch.cat([prior["deter"], embed], -1)).reshape(-1, self.stoch, self.classes)
+        logits = upcast(self.post_net(torch.cat([prior["deter"], embed], -1))).reshape(-1, self.stoch, self.classes)
         post = {"deter": prior["deter"], "logits": logits, "stoch": sample_onehot(logits, generator)}
         return post, prior
 

@@ -27,6 +27,8 @@ from typing import Any, BinaryIO, Iterator
 import numpy as np
 import torch
 
+from moser.precision import CPU_BF16_FLAGS, cpu_flags, precision_name, resolve_precision
+
 
 @contextmanager
 def _atomic_open(path: str | Path) -> Iterator[BinaryIO]:
@@ -165,4 +167,7 @@ def environment_info(device: torch.device) -> dict[str, Any]:
         "cuda_device": torch.cuda.get_device_name(0) if device.type == "cuda" else None,
         "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
         "MUJOCO_GL": os.environ.get("MUJOCO_GL"),
+        # What precision='auto' resolves to here (config.json holds the configured precision).
+        "auto_precision": precision_name(resolve_precision("auto", device)),
+        "cpu_bf16_flags": [f for f in CPU_BF16_FLAGS if f in cpu_flags()],
     }

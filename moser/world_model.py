@@ -14,6 +14,8 @@ from torch import nn
 
 from moser.config import ModelConfig
 from moser.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob, mlp, preprocess
+from moser.precision import autocast, upcast
+from moser.timing import section
 from moser.rssm import RSSM, State, balanced_kl, categorical_entropy
 
 CONDITION_DIM = {"action": 3, "pose": 3, "none": 0}
@@ -33,9 +35,12 @@ class Batch:
 class WorldModel(nn.Module):
     """VWM: q(s_t|s_{t-1},a_{t-1},o_t), p(s_t|s_{t-1},a_{t-1}), p(o_t|s_t,a^s), p(r_t|s_t)."""
 
-    def __init__(self, cfg: ModelConfig, action_dim: int, image_channels: int = 3, image_size: int = 64):
+    def __init__(self, cfg: ModelConfig, action_dim: int, image_channels: int = 3, image_size: int = 64,
+                 autocast_dtype: torch.dtype | None = None):
         super().__init__()
         self.cfg = cfg
+        self.autocast_dtype = autocast_dtype
+        """torch.bfloat16: train_step's forward runs under autocast (moser/precision.py); None: fp32."""
         self.cond_dim = CONDITION_DIM[cfg.condition]
         self.encoder = ConvEncoder(image_channels, cfg.cnn_depth, cfg.embed, image_size)
         self.rssm = RSSM(action_dim, cfg.embed, cfg.deter, cfg.hidden, cfg.stoch, cfg.classes)
@@ -52,7 +57,7 @@ class WorldModel(nn.Module):
 
     def predict_reward(self, feat: torch.Tensor) -> torch.Tensor:
         """Mean of p(r | s)."""
-        return self.reward_head(feat).squeeze(-1)
+        return upcast(self.reward_head(feat).squeeze(-1))
 
     def image_log_prob(self, feat: torch.Tensor, condition: torch.Tensor | None, pixels: torch.Tensor) -> torch.Tensor:
         """log p(o | s, condition), summed over pixels with the Gaussian constant (nats)."""
@@ -80,11 +85,14 @@ class WorldModel(nn.Module):
 
     def train_step(self, batch: Batch) -> tuple[dict[str, float], State]:
         """One Adam step on Eq. 1 with gradient clipping; returns scalars and detached posteriors."""
-        total, scalars, post = self.loss(batch)
+        with section("wm.forward"), autocast(batch.pixels.device, self.autocast_dtype):
+            total, scalars, post = self.loss(batch)
         if not torch.isfinite(total):
             raise FloatingPointError(f"world-model loss is {total.item()} (kl {scalars['kl']}, obs {scalars['obs_loss']})")
-        self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
-        scalars["model_grad_norm"] = nn.utils.clip_grad_norm_(self.parameters(), self.cfg.grad_clip).item()
-        self.optimizer.step()
+        with section("wm.backward"):
+            self.optimizer.zero_grad(set_to_none=True)
+            total.backward()
+        with section("wm.step"):
+            scalars["model_grad_norm"] = nn.utils.clip_grad_norm_(self.parameters(), self.cfg.grad_clip).item()
+            self.optimizer.step()
         return scalars, {k: v.detach() for k, v in post.items()}

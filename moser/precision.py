@@ -1,0 +1,97 @@
+"""Mixed precision: which dtype the heavy matrix work of an update runs in, decided in one place.
+
+`precision` is 'fp32', 'bf16' or 'auto'. 'auto' picks bf16 where the device computes it
+natively: a CUDA GPU of compute capability 8.0 or newer (Ampere on), or a CPU whose
+/proc/cpuinfo flags include amx_bf16 or avx512_bf16; fp32 elsewhere. bf16 means
+`torch.autocast(device_type, dtype=torch.bfloat16)` around the forward passes of an update:
+matrix products and convolutions run in bf16, while parameters, gradients and optimiser states
+stay fp32 (autocast casts an fp32 master weight per use), and the callers cast to fp32 before
+losses, distributions, KL terms, entropies, log-likelihoods and returns. bf16 has fp32's range,
+so no loss scaling is needed.
+
+MOSER's world model and motor actor-critic (and the Dreamer baselines built on them) and MINE's
+statistics network use this module; a new method should too.
+"""
+from __future__ import annotations
+
+import contextlib
+import functools
+from pathlib import Path
+
+import torch
+
+from moser.config import PRECISIONS
+
+CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
+_DTYPES = {"fp32": None, "bf16": torch.bfloat16}
+
+
+@functools.lru_cache(maxsize=1)
+def _cpuinfo_flags() -> frozenset[str]:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return frozenset()
+    for line in text.splitlines():
+        if line.startswith("flags") and ":" in line:
+            return frozenset(line.split(":", 1)[1].split())
+    return frozenset()
+
+
+def cpu_flags() -> frozenset[str]:
+    """The CPU's feature flags (empty where /proc/cpuinfo is missing, e.g. macOS)."""
+    return _cpuinfo_flags()
+
+
+def native_bf16(device: torch.device | str) -> bool:
+    """Whether `device` computes bf16 matrix products in hardware."""
+    device = torch.device(device)
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.get_device_capability(device)[0] >= 8
+    if device.type == "cpu":
+        return any(flag in cpu_flags() for flag in CPU_BF16_FLAGS)
+    return False
+
+
+def resolve_precision(name: str, device: torch.device | str) -> torch.dtype | None:
+    """The autocast dtype for precision `name` on `device`: torch.bfloat16, or None for fp32."""
+    if name not in PRECISIONS:
+        raise ValueError(f"precision={name!r} is not one of {', '.join(PRECISIONS)}")
+    if name == "auto":
+        name = "bf16" if native_bf16(device) else "fp32"
+    return _DTYPES[name]
+
+
+def upcast(t: torch.Tensor) -> torch.Tensor:
+    """A bf16/fp16 tensor as fp32 (autograd passes through); any other dtype unchanged."""
+    return t.float() if t.dtype in (torch.bfloat16, torch.float16) else t
+
+
+def precision_name(dtype: torch.dtype | None) -> str:
+    """'bf16' or 'fp32' (for logs and env.json)."""
+    return "bf16" if dtype == torch.bfloat16 else "fp32"
+
+
+def autocast(device: torch.device | str, dtype: torch.dtype | None):
+    """torch.autocast on `device` in `dtype`, or a do-nothing context for fp32 (dtype None).
+
+    The fp32 path enters no autocast region at all, so it computes exactly what it did before
+    mixed precision existed.
+    """
+    if dtype is None:
+        return contextlib.nullcontext()
+    return torch.autocast(device_type=torch.device(device).type, dtype=dtype)
+
+
+def describe(name: str, device: torch.device | str) -> str:
+    """One log line: what `name` resolves to on `device`, and why."""
+    dtype = resolve_precision(name, device)
+    device = torch.device(device)
+    if name != "auto":
+        why = "as configured"
+    elif device.type == "cpu":
+        found = [f for f in CPU_BF16_FLAGS if f in cpu_flags()]
+        why = f"auto: cpu flags {', '.join(found)}" if found else "auto: the cpu has no amx_bf16/avx512_bf16"
+    else:
+        why = f"auto: {device.type} {'with' if dtype else 'without'} native bf16"
+    return f"{precision_name(dtype)} ({why})"
