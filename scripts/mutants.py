@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SKIP_TOP = {".venv", ".git", "runs", "results"}
+SKIP_TOP = {".venv", ".git", "runs", "logs", "paper_figures"}  # results/ holds data the tests read (paper_tables.csv)
 SKIP_ANY = {"__pycache__", ".pytest_cache"}
 
 
@@ -116,7 +116,7 @@ MUTANTS: list[M] = [
     M("sensory_replay_not_restored", "moser/sensory_sac.py", '        self.replay.load_state_dict(state["replay"])', "        pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume leaves the sensory replay empty"),
     M("wm_optimiser_not_restored", "moser/agent.py", 'self.wm.optimizer.load_state_dict(state["wm_opt"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume starts the world model's Adam afresh"),
     M("torch_rng_not_restored", "moser/trainer.py", 'torch.set_rng_state(state["torch_rng"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume does not restore the torch RNG"),
-    M("resume_from_scratch", "moser/trainer.py", 'ckpt_path = self.run_dir / "checkpoint.pt"', 'ckpt_path = self.run_dir / "no-checkpoint.pt"', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
+    M("resume_from_scratch", "moser/trainer.py", 'if p.exists()]', 'if False]', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
     # --- DrQ and SUGARL (baselines/drq.py, baselines/sugarl.py, sac.py)
     M("drq_shift_range_short", "baselines/drq.py", "oy = torch.randint(0, 2 * pad + 1,", "oy = torch.randint(0, 2 * pad,", DQ, "vertical shifts never reach +pad"),
     M("drq_k_not_averaged", "moser/sac.py", "return torch.stack(targets).mean(0)", "return targets[0]", DQ, "soft target from the first of the K views only"),
