@@ -16,8 +16,8 @@ from torch import nn
 from moser.config import MotorConfig
 from moser.nets import mlp
 from moser.precision import autocast, upcast
-from moser.timing import section
 from moser.rssm import RSSM, State
+from moser.timing import section
 
 
 class TanhNormalActor(nn.Module):
@@ -103,7 +103,8 @@ class MotorActorCritic(nn.Module):
         critic parameters) stops at the features, as feat.detach() did).
         """
         start = {k: v.detach() for k, v in start.items()}
-        actor_params, critic_params = list(self.actor.parameters()), list(self.critic.parameters())
+        actor_params = [p for p in self.actor.parameters() if p.requires_grad]
+        critic_params = [p for p in self.critic.parameters() if p.requires_grad]
         with section("motor.imagine"), frozen(rssm, reward_head), autocast(start["deter"].device, self.autocast_dtype):
             states, _ = rssm.imagine(self.actor, start, self.cfg.horizon)
             feat = rssm.feat(states)  # (H+1, N, F)

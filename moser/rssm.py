@@ -93,8 +93,8 @@ class RSSM(nn.Module):
         cell, d = self.cell, self.deter
         gi = upcast(F.linear(x, cell.weight_ih, cell.bias_ih))
         gh = upcast(F.linear(h, cell.weight_hh, cell.bias_hh))
-        r, z = torch.sigmoid(gi[:, :2 * d] + gh[:, :2 * d]).chunk(2, -1)
-        n = torch.tanh(gi[:, 2 * d:] + r * gh[:, 2 * d:])
+        r, z = torch.sigmoid(gi[..., :2 * d] + gh[..., :2 * d]).chunk(2, -1)
+        n = torch.tanh(gi[..., 2 * d:] + r * gh[..., 2 * d:])
         return n + z * (h - n)  # (1 - z) * n + z * h
 
     def img_step(self, state: State, action: torch.Tensor, generator: torch.Generator | None = None) -> State:

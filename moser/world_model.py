@@ -15,8 +15,8 @@ from torch import nn
 from moser.config import ModelConfig
 from moser.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob, mlp, preprocess
 from moser.precision import autocast, upcast
-from moser.timing import section
 from moser.rssm import RSSM, State, balanced_kl, categorical_entropy
+from moser.timing import section
 
 CONDITION_DIM = {"action": 3, "pose": 3, "none": 0}
 

@@ -12,7 +12,10 @@ preset's render quality. Saves results/bench/moser.json.
     python scripts/bench_moser.py --presets paper small --threads 2 [--updates 3] [--collect-steps 200]
 
 The machine is shared and noisy: compare the ratios measured in one run, not absolute times
-across runs; the load average at start and end is saved with the results.
+across runs; the load average at start and end is saved with the results. With 2 threads on a
+loaded 2-core machine, OpenMP's spin-waiting makes every update 10-50x slower (measured: small
+update 0.41 s with OMP_WAIT_POLICY=PASSIVE, 10-20 s without, load 5); set OMP_WAIT_POLICY=PASSIVE
+(before Python starts) or use --threads 1 there.
 """
 from __future__ import annotations
 
@@ -147,11 +150,12 @@ def bench_preset(preset: str, updates: int, device: torch.device, precisions: tu
     if "fp32" in median and "bf16" in median:
         row["speedup_bf16_vs_fp32"] = median["fp32"] / median["bf16"]
         row["speedup_bf16_vs_fp32_cpu_s"] = cpu_median["fp32"] / cpu_median["bf16"]
+    # Against times measured in other runs (quiet machine, 2 threads): only as good as the load allows.
     if preset == "paper":
-        row["speedup_vs_release_16.2s"] = {name: RELEASE["paper_update_s"] / s for name, s in median.items()}
-        row["speedup_vs_fp32_before_16.1s"] = {name: BEFORE["paper_update_s"] / s for name, s in median.items()}
+        row["speedup_vs_release_16.2s_cross_run"] = {name: RELEASE["paper_update_s"] / s for name, s in median.items()}
+        row["speedup_vs_fp32_before_16.1s_cross_run"] = {name: BEFORE["paper_update_s"] / s for name, s in median.items()}
     elif preset == "small":
-        row["speedup_vs_fp32_before_0.25s"] = {name: BEFORE["small_update_s"] / s for name, s in median.items()}
+        row["speedup_vs_fp32_before_0.25s_cross_run"] = {name: BEFORE["small_update_s"] / s for name, s in median.items()}
     return row
 
 
@@ -174,6 +178,7 @@ def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: s
             "cuda_device": torch.cuda.get_device_name(0) if device.type == "cuda" else None,
             "cpu_bf16_flags": sorted(f for f in cpu_flags() if "bf16" in f or f.startswith("amx")),
             "native_bf16": native_bf16(device), "load_average_at_start": os.getloadavg(),
+            "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY"), "GOMP_SPINCOUNT": os.environ.get("GOMP_SPINCOUNT"),
             "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
     print(f"[bench] {meta['device']} {meta['cuda_device'] or ''} threads {meta['threads']} load {meta['load_average_at_start']}", flush=True)
     rows = []
