@@ -38,13 +38,13 @@ def build(method: str, preset: str, task: str):
     return cfg, env, agent
 
 
-def collect(env, agent, steps: int) -> float:
-    """Seconds per agent step of env.step + acting + observing (after a short warm-up)."""
+def collect(env, agent, steps: int, warmup: int = 10) -> float:
+    """Seconds per agent step of env.step + acting + observing (after `warmup` untimed steps)."""
     obs, _ = env.reset(seed=0)
     agent.begin_episode(obs, training=True)
     t0 = None
-    for i in range(steps + 10):
-        if i == 10:
+    for i in range(steps + warmup):
+        if i == warmup:
             t0 = time.perf_counter()
         action = agent.act(obs, env.sensor_due, "train")
         obs, reward, terminated, truncated, info = env.step(action)

@@ -30,6 +30,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from bench_baselines import collect  # scripts/ is sys.path[0] when a script here runs
+
 # The authors' release timed on these machines (../shared/notes/platform.md), fp32, 2 threads.
 RELEASE = {"paper_update_s": 16.2, "paper_parts_s": {"world_model": 11.4, "actor": 4.0, "critic": 0.6},
            "batch16_update_s": 3.86, "collect_ms_per_agent_step": 35.4,
@@ -112,20 +114,7 @@ def collection(preset: str, steps: int, task: str = "walker_walk") -> dict:
     env = make_env(task, "active", seed=0, render_quality=cfg.render_quality)
     agent = MoserAgent(cfg, env.motor_dim, tuple(env.observation_space["pixels"].shape), 4 * steps + 100,
                        torch.device("cpu"), np.random.default_rng(0))
-    obs, _ = env.reset(seed=0)
-    agent.begin_episode(obs, training=True)
-    t0 = None
-    for i in range(steps + 20):
-        if i == 20:
-            t0 = time.perf_counter()
-        action = agent.act(obs, env.sensor_due, "train")
-        obs, reward, terminated, truncated, info = env.step(action)
-        agent.observe(obs, action, reward, info, training=True)
-        if terminated or truncated:
-            agent.end_episode(obs, True)
-            obs, _ = env.reset()
-            agent.begin_episode(obs, training=True)
-    per_step = (time.perf_counter() - t0) / steps
+    per_step = collect(env, agent, steps, warmup=20)
     repeat = env.task.action_repeat
     env.close()
     return {"render_quality": cfg.render_quality, "collect_ms_per_agent_step": 1000 * per_step,

@@ -21,13 +21,7 @@ from moser.motor import lambda_returns
 from moser.sensory_sac import SensorySAC
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Small nets on a shared 2-core box: one thread avoids oversubscription.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 GAMMA = 0.9

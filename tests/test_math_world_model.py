@@ -21,13 +21,7 @@ from moser.world_model import Batch, WorldModel
 T, B = 5, 2
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Small nets on a shared 2-core box: one thread avoids oversubscription.
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def _model(**model) -> WorldModel:
