@@ -102,6 +102,7 @@ class DrqAgent:
                  device, rng: np.random.Generator, q_heads: int = 1):
         import torch
 
+        from moser.precision import describe, resolve_precision
         from moser.replay import SequenceReplay
         from moser.sac import SAC
 
@@ -110,7 +111,10 @@ class DrqAgent:
         self.action_dim = motor_dim + self.sensor_dim
         channels, size = pixel_shape[0], pixel_shape[-1]
         self.encoder = make_encoder(channels * cfg.frame_stack, cfg.encoder_depth, cfg.feature_dim, size, cfg.joint)
-        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, q_heads=q_heads, device=device)
+        self.autocast_dtype = resolve_precision(cfg.precision, device)
+        print(f"[precision] encoder, critic and actor updates in {describe(cfg.precision, device)}", flush=True)
+        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, q_heads=q_heads,
+                       device=device, autocast_dtype=self.autocast_dtype)
         self.replay = SequenceReplay(capacity, pixel_shape, self.action_dim)
         self.updates = 0
         self._frames: deque = deque(maxlen=cfg.frame_stack)

@@ -242,12 +242,13 @@ _SMALL_MODEL = dict(cnn_depth=8, embed=256, deter=128, hidden=128, stoch=16, cla
 PRESETS: dict[str, dict[str, Any]] = {
     # Appendix Table 3; DMC budget 1M env steps (release README).
     "paper": {},
-    # Learns on 2 CPU cores in about an hour: decoder depth 8 and 8 x 32 batches keep an
-    # update near 0.3 s (the decoder's transposed convolutions dominate the cost).
+    # Learns on one CPU core in about 1.5 hours: decoder depth 8 keeps a 16 x 32 update near
+    # 0.55 s in bf16; 20 updates per 100 agent steps replay about 100 steps per agent step
+    # (DreamerV2 replays 160; the 8 x 32 batches used before replayed 51 and learned too slowly).
     "small": {
         "total_env_steps": 100_000,
         "seed_env_steps": 5000,
-        "batch": 8,
+        "batch": 16,
         "seq_len": 32,
         "train_every": 100,
         "updates_per_train": 20,

@@ -9,7 +9,8 @@ stay fp32 (autocast casts an fp32 master weight per use), and the callers cast t
 losses, distributions, KL terms, entropies, log-likelihoods and returns. bf16 has fp32's range,
 so no loss scaling is needed.
 
-MOSER's world model and motor actor-critic (and the Dreamer baselines built on them) and MINE's
+MOSER's world model and motor actor-critic (and the Dreamer baselines built on them), the SAC of the
+DrQ family (moser/sac.py: encoder, critics, actor) and MINE's
 statistics network use this module; a new method should too.
 """
 from __future__ import annotations

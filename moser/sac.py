@@ -24,6 +24,7 @@ from torch import nn
 
 from moser.config import SacConfig
 from moser.nets import mlp
+from moser.precision import autocast, upcast
 
 
 def tanh_gaussian_log_prob(pre: torch.Tensor, mu: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -41,9 +42,13 @@ class SquashedGaussianActor(nn.Module):
         super().__init__()
         self.net = mlp(obs_dim, hidden, layers, 2 * action_dim, act=nn.ReLU)
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
+        self.autocast_dtype: torch.dtype | None = None
+        """torch.bfloat16: the MLP runs under autocast and its output is cast back to fp32."""
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mu, raw = self.net(obs).chunk(2, -1)
+        with autocast(obs.device, self.autocast_dtype):
+            out = self.net(obs)
+        mu, raw = upcast(out).chunk(2, -1)
         log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(raw) + 1)
         return mu, log_std
 
@@ -67,16 +72,21 @@ class SAC(nn.Module):
     encoder: optional module obs -> (B, obs_dim) features; the critic loss trains it, the actor
     sees its output detached, and a Polyak-averaged copy feeds the target critics (DrQ).
     q_heads: critic outputs summed into Q; each head takes its own min over the twins (SUGARL).
+    autocast_dtype: torch.bfloat16 runs the encoder, critics and actor under autocast
+    (moser/precision.py) and casts their outputs to fp32, so targets, losses, log-probabilities
+    and the temperature stay fp32; None (the default) is plain fp32.
     """
 
     def __init__(self, obs_dim: int, action_dim: int, cfg: SacConfig, encoder: nn.Module | None = None,
-                 q_heads: int = 1, device: str | torch.device = "cpu"):
+                 q_heads: int = 1, device: str | torch.device = "cpu", autocast_dtype: torch.dtype | None = None):
         super().__init__()
         self.cfg, self.action_dim, self.q_heads = cfg, action_dim, q_heads
+        self.autocast_dtype = autocast_dtype
         self.target_entropy = -float(action_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
         self.encoder = encoder
         self.encoder_target = copy.deepcopy(encoder) if encoder is not None else None
         self.actor = SquashedGaussianActor(obs_dim, action_dim, cfg.hidden, cfg.log_std_min, cfg.log_std_max, cfg.layers)
+        self.actor.autocast_dtype = autocast_dtype
         self.q1, self.q2, self.q1_target, self.q2_target = (
             mlp(obs_dim + action_dim, cfg.hidden, cfg.layers, q_heads, act=nn.ReLU) for _ in range(4))
         self.q1_target.load_state_dict(self.q1.state_dict())
@@ -99,13 +109,18 @@ class SAC(nn.Module):
     def features(self, obs, target: bool = False) -> torch.Tensor:
         """Encoder output (the target encoder's when `target`), or obs itself without an encoder."""
         encoder = self.encoder_target if target else self.encoder
-        return obs if encoder is None else encoder(obs)
+        return obs if encoder is None else self._run(encoder, obs)
+
+    def _run(self, net: nn.Module, x):
+        """net(x) under the update's autocast, as fp32."""
+        with autocast(self.device, self.autocast_dtype):
+            return upcast(net(x))
 
     def q_value(self, feat: torch.Tensor, action: torch.Tensor, target: bool = False) -> torch.Tensor:
         """Q(s, a): per head the min over the twins, summed over heads."""
         sa = torch.cat([feat, action], -1)
         nets = (self.q1_target, self.q2_target) if target else (self.q1, self.q2)
-        return torch.min(nets[0](sa), nets[1](sa)).sum(-1)
+        return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)
 
     @torch.no_grad()
     def act(self, obs, deterministic: bool = False, generator: torch.Generator | None = None) -> torch.Tensor:
@@ -134,7 +149,8 @@ class SAC(nn.Module):
         loss = 0.0
         for obs in obs_views:
             sa = torch.cat([self.features(obs), batch["action"]], -1)
-            loss = loss + _mse(self.q1(sa).sum(-1), target, weight) + _mse(self.q2(sa).sum(-1), target, weight)
+            for q in (self.q1, self.q2):
+                loss = loss + _mse(self._run(q, sa).sum(-1), target, weight)
         return loss
 
     @torch.enable_grad()  # callers may act under no_grad

@@ -8,7 +8,14 @@ sweep (reproduce/run_experiment.py).
 from __future__ import annotations
 
 import importlib
+import os
 import sys
+
+# Before anything imports torch: OpenMP threads that spin while waiting (GNU OpenMP's default)
+# slowed a two-thread update 10-50x whenever another process was busy on these 2 cores (two
+# sweep workers, a test run). At one thread (the `small` default) nothing waits, so nothing
+# changes there. An explicit OMP_WAIT_POLICY in the environment wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 # name -> ("module:function", one-line help). Each function takes argv (list[str]) and returns
 # an exit code.

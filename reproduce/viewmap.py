@@ -418,8 +418,29 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
         "seed": int(seed), "samples": int(samples), "device": wm_device, "start_pose": list(env.task.start_pose),
         "mine": dataclasses.asdict(mine_config(mine_steps, seed, device)) if mine else None,
         "columns": COLUMNS + (MINE_COLUMNS if mine else []), "wall_s": time.time() - t0,
+        "spearman_vs_mine": rank_agreement(rows) if mine else None,
     }
     return rows, meta
+
+
+def rank_agreement(rows: list[dict]) -> dict[str, float] | None:
+    """Spearman's rho, over the poses, between each term and MINE's I(image; state).
+
+    Ranks are averaged over ties; a pose that appears in both grids counts once. rho = 1: the
+    term orders the poses as MINE does; -1: in reverse. None with fewer than 3 distinct poses.
+    """
+    from scipy.stats import spearmanr
+
+    unique = list({(r["d"], r["az"], r["el"]): r for r in rows}.values())
+    if len(unique) < 3:
+        return None
+    mine = [r["mine_nats"] for r in unique]
+    rho = {}
+    for t in TERMS:
+        values = [r[t] for r in unique]
+        constant = len(set(values)) == 1 or len(set(mine)) == 1  # rho undefined (nan, without scipy's warning)
+        rho[t] = float("nan") if constant else float(spearmanr(values, mine).statistic)
+    return rho
 
 
 def write_outputs(rows: list[dict], meta: dict, out_dir: str | Path) -> tuple[Path, Path]:
@@ -526,6 +547,9 @@ def main(argv: list[str] | None = None) -> int:
     csv_path, json_path = write_outputs(rows, meta, args.out)
     print(f"[viewmap] {len(rows)} poses x {meta['frames']} frames in {meta['wall_s']:.0f} s -> {csv_path} "
           f"({json_path.name})")
+    if meta["spearman_vs_mine"]:
+        print("[viewmap] Spearman rho with MINE's I(image; state) over the poses: "
+              + ", ".join(f"{t} {rho:+.2f}" for t, rho in meta["spearman_vs_mine"].items()))
     if not args.no_figures:
         from reproduce.figures.viewmap import plot_viewmap
 

@@ -7,6 +7,7 @@ All methods are timed in the same run, interleaved, so their ratios hold on a no
 Saves results/bench/baselines.json.
 
     python scripts/bench_baselines.py [--presets small paper] [--methods moser drq] [--updates 3] [--steps 200]
+    python scripts/bench_baselines.py --methods drq --precisions fp32 bf16   # both arithmetics side by side
 """
 from __future__ import annotations
 
@@ -26,10 +27,10 @@ from moser.replay import rows_for_budget
 from reproduce.registry import METHODS, get_method, load, method_config
 
 
-def build(method: str, preset: str, task: str):
-    """(config, env, agent) for one method at one preset, on the CPU."""
+def build(method: str, preset: str, task: str, precision: str = "auto"):
+    """(config, env, agent) for one method at one preset and precision, on the CPU."""
     spec = get_method(method)
-    cfg = method_config(method, preset, task=task)
+    cfg = method_config(method, preset, task=task, precision=precision)
     kwargs = {"render_quality": cfg.render_quality}
     env = make_env(task, spec.env_variant, seed=0, **kwargs)
     shape = tuple(env.observation_space["pixels"].shape)
@@ -64,35 +65,37 @@ def main() -> None:
     p.add_argument("--updates", type=int, default=3)
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--precisions", nargs="+", default=["auto"], choices=["auto", "fp32", "bf16"])
     p.add_argument("--out", default="results/bench/baselines.json")
     args = p.parse_args()
     torch.set_num_threads(args.threads)
     results = []
     for preset in args.presets:
-        built = {m: build(m, preset, args.task) for m in args.methods}
-        collect_s = {m: collect(env, agent, args.steps) for m, (_, env, agent) in built.items()}
+        built = {(m, prec): build(m, preset, args.task, prec) for m in args.methods for prec in args.precisions}
+        collect_s = {key: collect(env, agent, args.steps) for key, (_, env, agent) in built.items()}
         for _, env, agent in built.values():
             env.close()
-        times: dict[str, list[float]] = {m: [] for m in built}
-        for m, (_, _, agent) in built.items():
+        times: dict[tuple[str, str], list[float]] = {key: [] for key in built}
+        for _, _, agent in built.values():
             agent.train(1)  # warm-up (first-call allocations)
         for _ in range(args.updates):  # interleaved repetitions: load changes hit every method alike
-            for m, (_, _, agent) in built.items():
+            for key, (_, _, agent) in built.items():
                 t = time.perf_counter()
                 agent.train(1)
-                times[m].append(time.perf_counter() - t)
-        for m, (cfg, env, _) in built.items():
-            per_update = statistics.median(times[m])
+                times[key].append(time.perf_counter() - t)
+        for (m, prec), (cfg, env, _) in built.items():
+            key = (m, prec)
+            per_update = statistics.median(times[key])
             agent_steps_per_update = cfg.train_every / max(1, cfg.updates_per_train)
-            loop = collect_s[m] + per_update / agent_steps_per_update
-            row = {"method": m, "preset": preset, "task": args.task, "threads": args.threads,
-                   "s_per_update_median": per_update, "s_per_update_all": times[m],
-                   "collect_ms_per_agent_step": 1000 * collect_s[m],
+            loop = collect_s[key] + per_update / agent_steps_per_update
+            row = {"method": m, "preset": preset, "precision": prec, "task": args.task, "threads": args.threads,
+                   "s_per_update_median": per_update, "s_per_update_all": times[key],
+                   "collect_ms_per_agent_step": 1000 * collect_s[key],
                    "training_loop_env_steps_per_s": env.task.action_repeat / loop,
                    "total_env_steps": cfg.total_env_steps,
                    "projected_cpu_hours": cfg.total_env_steps / (env.task.action_repeat / loop) / 3600}
             results.append(row)
-            print(f"{preset:>6} {m:<13} update {per_update:8.3f} s | collect {1000 * collect_s[m]:6.1f} ms/agent step | "
+            print(f"{preset:>6} {m:<13} {prec:<4} update {per_update:8.3f} s | collect {1000 * collect_s[key]:6.1f} ms/agent step | "
                   f"loop {row['training_loop_env_steps_per_s']:7.1f} env steps/s | budget {row['projected_cpu_hours']:8.1f} CPU h",
                   flush=True)
     out = Path(args.out)

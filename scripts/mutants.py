@@ -55,6 +55,7 @@ RMC = "tests/test_math_replay_mine_camera.py"
 BL = "tests/test_moser_blocks.py"
 TR = "tests/test_moser_train.py"
 PL = "tests/test_plots.py"
+PR = "tests/test_precision.py::test_drq_sac_bf16_matches_fp32"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
 
 MUTANTS: list[M] = [
@@ -64,7 +65,7 @@ MUTANTS: list[M] = [
     M("lambda_not_reversed", "moser/motor.py", "return torch.stack(out[::-1])", "return torch.stack(out)", RS, "returns left in reversed time order"),
     # --- SAC (sac.py; the sensory policy is moser.sensory_sac.SensorySAC on top of it)
     M("sac_no_entropy_target", "moser/sac.py", " - self.log_alpha.exp() * next_logp", "", RS, "entropy term dropped from the soft target"),
-    M("sac_max_twins", "moser/sac.py", "return torch.min(nets[0](sa), nets[1](sa))", "return torch.max(nets[0](sa), nets[1](sa))", RS, "max of twin critics instead of min"),
+    M("sac_max_twins", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa))", "return torch.max(self._run(nets[0], sa), self._run(nets[1], sa))", RS, "max of twin critics instead of min"),
     M("sac_not_done_ignored", "moser/sac.py", "reward + not_done * self.cfg.gamma *", "reward + self.cfg.gamma *", RS, "terminals bootstrap anyway"),
     M("sac_alpha_sign", "moser/sac.py", "(-logp.detach() - self.target_entropy)", "(logp.detach() + self.target_entropy)", RS, "temperature loss sign flipped"),
     M("sac_polyak_reversed", "moser/sac.py", "tp.lerp_(p, self.cfg.tau)", "tp.lerp_(p, 1 - self.cfg.tau)", RS, "Polyak with 1-tau"),
@@ -128,7 +129,9 @@ MUTANTS: list[M] = [
     M("final_is_first_eval", "reproduce/figures/common.py", 'frame.groupby(RUN_KEYS, dropna=False)["step"].idxmax()', 'frame.groupby(RUN_KEYS, dropna=False)["step"].idxmin()', PL, "final performance read from the first evaluation"),
     M("fig7_step_exclusive", "reproduce/figures/bars.py", 'before = run[run["step"] <= step]', 'before = run[run["step"] < step]', PL, "Fig. 7 misses the evaluation at the step itself"),
     M("rliable_unseeded", "reproduce/figures/aggregates.py", "        np.random.seed(seed)  # StratifiedBootstrap", "        pass  # StratifiedBootstrap", PL, "bootstrap CIs not reproducible"),
-    M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(nets[0](sa), nets[1](sa)).sum(-1)", "return torch.min(nets[0](sa).sum(-1), nets[1](sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
+    M("sac_bf16_outputs", "moser/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
+    M("sac_bf16_ignored", "moser/sac.py", "        self.autocast_dtype = autocast_dtype\n", "        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
+    M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 
 

@@ -150,6 +150,55 @@ def test_bf16_keeps_parameters_optimiser_states_and_outputs_fp32():
     assert all(t.dtype == torch.float32 for t in outputs)  # the recurrent state and all heads' outputs
 
 
+def _drq_update(dtype, seed: int = 0):
+    """One DrQ SAC update (the conv encoder trained by the critic, K = M = 2 views) from fixed
+    weights with learning rates 0. Returns scalars, grads, the SAC and the dtypes the encoder's
+    convolutions produced."""
+    from baselines.drq import make_encoder
+    from moser.config import SacConfig
+    from moser.sac import SAC
+
+    torch.manual_seed(seed)
+    cfg = SacConfig(hidden=256, batch=16, actor_lr=0.0, critic_lr=0.0, alpha_lr=0.0, init_alpha=0.1)
+    encoder = make_encoder(9, 16, 50, 64, with_camera=False)
+    sac = SAC(encoder.out_dim, 6, cfg, encoder=encoder, autocast_dtype=dtype)
+    seen = []
+    encoder.convs[0].register_forward_hook(lambda m, i, o: seen.append(o.dtype))
+    g = torch.Generator().manual_seed(seed)
+    views = [F.interpolate(torch.rand(16, 9, 8, 8, generator=g), size=64, mode="bilinear") for _ in range(4)]
+    batch = {"obs": views[0], "next_obs": views[2], "action": torch.rand(16, 6, generator=g) * 2 - 1,
+             "reward": torch.rand(16, generator=g), "not_done": torch.ones(16)}
+    torch.manual_seed(100 + seed)
+    scalars = sac.update(batch, views[:2], views[2:])
+    grads = {n: p.grad.clone() for n, p in sac.named_parameters() if p.grad is not None}
+    return scalars, grads, sac, seen
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_drq_sac_bf16_matches_fp32(seed):
+    """The DrQ family's SAC under bf16, within tolerances several times the worst of 5 seeds
+    (measured: losses relative 1.3e-3, actor loss absolute 2.7e-4 (it sits near 0), gradient
+    cosines 0.9997): critic/temperature losses and entropy relative 1e-2, actor loss absolute
+    2e-3, encoder+critic and actor gradient directions cosine > 0.999; everything kept fp32."""
+    ref, ref_grads, _, ref_seen = _drq_update(None, seed)
+    got, got_grads, sac, got_seen = _drq_update(torch.bfloat16, seed)
+    assert set(ref_seen) == {torch.float32} and set(got_seen) == {torch.bfloat16}  # bf16 really ran
+    for key in ("critic_loss", "entropy", "alpha_loss"):
+        assert got[key] == pytest.approx(ref[key], rel=1e-2), key
+    assert got["actor_loss"] == pytest.approx(ref["actor_loss"], abs=2e-3)
+    assert set(got_grads) == set(ref_grads)
+    for part in (("encoder.", "q1.", "q2."), ("actor.",)):
+        names = [n for n in ref_grads if n.startswith(part)]
+        assert names
+        flat = [torch.cat([d[n].flatten() for n in names]) for d in (ref_grads, got_grads)]
+        assert _cos(*flat) > 0.999, part
+    assert all(g.dtype == torch.float32 for g in got_grads.values())
+    assert all(p.dtype == torch.float32 for p in sac.parameters())
+    with torch.no_grad():
+        assert sac.features(torch.rand(2, 9, 64, 64)).dtype == torch.float32
+        assert sac.act(torch.rand(2, 9, 64, 64)).dtype == torch.float32
+
+
 # ----------------------------------------------------------------------------- determinism
 @pytest.mark.parametrize("dtype", [None, torch.bfloat16], ids=["fp32", "bf16"])
 def test_repeated_seeded_updates_are_bit_identical(dtype):

@@ -74,6 +74,19 @@ def test_mine_columns(loaded):
     assert all(math.isfinite(r["mine_nats"]) and math.isfinite(r["mine_se"]) for r in rows)
 
 
+def test_rank_agreement_with_mine_by_hand():
+    def row(d, r_s, mine):
+        return {"d": d, "az": 90.0, "el": -45.0, "amim": -r_s, "nfp": r_s, "frm": 0.0, "r_s": r_s, "mine_nats": mine}
+
+    rows = [row(1, 1.0, 10.0), row(2, 2.0, 30.0), row(3, 3.0, 20.0), row(5, 4.0, 40.0)]
+    rows.append(dict(rows[0]))  # the centre pose again, from the other grid: counted once
+    rho = viewmap.rank_agreement(rows)
+    # ranks (1, 2, 3, 4) vs (1, 3, 2, 4): 1 - 6 * (0 + 1 + 1 + 0) / (4 * (16 - 1)) = 0.8
+    assert rho["r_s"] == pytest.approx(0.8) and rho["nfp"] == pytest.approx(0.8)
+    assert rho["amim"] == pytest.approx(-0.8) and math.isnan(rho["frm"])  # a constant term has no ordering
+    assert viewmap.rank_agreement(rows[:2] + [rows[4]]) is None  # two distinct poses
+
+
 def test_refusals(smoke_run, tmp_path, capsys):
     def refused(args, *needles):
         assert viewmap.main(args) == 2
