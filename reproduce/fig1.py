@@ -300,8 +300,39 @@ def _spearman(a: list[float], b: list[float]) -> float:
 
     if len(a) < 3:
         return float("nan")
-    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
+    from scipy.stats import rankdata
+
+    ra, rb = rankdata(a), rankdata(b)  # ties share their average rank
+    if ra.std() == 0 or rb.std() == 0:
+        return float("nan")
     return float(np.corrcoef(ra, rb)[0, 1])
+
+
+def spearman_ci(mi_by_view: list[list[float]], return_by_view: list[list[float]], reps: int = 2000,
+                seed: int = 0) -> tuple[float, float, float]:
+    """Spearman's rho between mean MI and mean return over viewpoints, with a 95% bootstrap CI.
+
+    One list per viewpoint holds its seeds' values (MI and return of seed j pair up). Each
+    resample draws, per viewpoint, its seeds with replacement (a stratified bootstrap over
+    seeds, as rliable's), recomputes both means and rho; the CI is the 2.5 and 97.5 percentiles.
+    With a single seed per viewpoint there is nothing to resample: the CI is (nan, nan).
+    """
+    import numpy as np
+
+    rho = _spearman([float(np.mean(m)) for m in mi_by_view], [float(np.mean(r)) for r in return_by_view])
+    if max(len(m) for m in mi_by_view) < 2:
+        return rho, float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(reps):
+        mi_means, ret_means = [], []
+        for mi, ret in zip(mi_by_view, return_by_view):
+            idx = rng.integers(0, len(mi), len(mi))
+            mi_means.append(float(np.mean(np.asarray(mi)[idx])))
+            ret_means.append(float(np.mean(np.asarray(ret)[idx])))
+        draws.append(_spearman(mi_means, ret_means))
+    low, high = np.nanpercentile(draws, [2.5, 97.5])
+    return rho, float(low), float(high)
 
 
 def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = None) -> Path:
@@ -323,7 +354,7 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
         raise ValueError(f"{csv_path} has no rows of profile {profile!r}")
     names = [v.name for v in VIEWPOINTS if any(r["viewpoint"] == v.name for r in rows)]
     names += sorted({r["viewpoint"] for r in rows} - set(names))
-    stats = []
+    stats, per_view = [], []
     for n in names:
         rs = [r for r in rows if r["viewpoint"] == n]
         ret, mi = np.array([float(r["return"]) for r in rs]), np.array([float(r["mi"]) for r in rs])
@@ -333,6 +364,7 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
             ret_e, mi_e, band = float(rs[0]["return_std"]), float(rs[0]["mi_std"]), \
                 "std over test episodes (return), bootstrap std (MI)"
         stats.append((n, mi.mean(), mi_e, ret.mean(), ret_e, len(rs)))
+        per_view.append((list(mi), list(ret)))
     show_views = views_png is not None and Path(views_png).exists()
     fig = plt.figure(figsize=(10.5, 4.4) if show_views else (6, 4.5))
     if show_views:  # the strip of six frames, shown as a 2 x 3 grid like the paper's left panel
@@ -355,11 +387,12 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
         num = [v.name for v in VIEWPOINTS].index(n) + 1 if n in VIEWPOINTS_BY_NAME else idx + 1
         ax.errorbar(m, r, xerr=me, yerr=re_, fmt="o", color=cmap(idx % 10), capsize=3, label=f"{num}: {n}")
         ax.annotate(str(num), (m, r), textcoords="offset points", xytext=(5, 5), fontsize=8)
-    rho = _spearman([s[1] for s in stats], [s[3] for s in stats])
+    rho, low, high = spearman_ci([m for m, _ in per_view], [r for _, r in per_view])
     n_seeds = max(s[5] for s in stats)
+    ci = f" [{low:.2f}, {high:.2f}] (95% bootstrap CI over seeds)" if np.isfinite(low) else ""
     ax.set_xlabel("I(O; S) estimated by MINE (nats)")
     ax.set_ylabel("test return")
-    ax.set_title(f"Walker2d, profile {profile}, {n_seeds} seed(s); Spearman {rho:.2f}", fontsize=9)
+    ax.set_title(f"Walker2d, profile {profile}, {n_seeds} seed(s); Spearman {rho:.2f}{ci}", fontsize=9)
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
     fig.text(0.99, 0.01, "bars: " + ("std over seeds" if n_seeds > 1 else band), ha="right", fontsize=7,
@@ -373,6 +406,11 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
         fig.savefig(tmp, dpi=150)
         os.replace(tmp, path)
     plt.close(fig)
+    summary = {"profile": profile, "seeds": n_seeds, "viewpoints": names, "spearman": rho, "ci95": [low, high],
+               "ci": "stratified bootstrap over seeds, 2000 resamples, numpy default_rng(0)"}
+    tmp = fig_dir / "tmp_fig1_spearman.json"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    os.replace(tmp, fig_dir / "fig1_spearman.json")
     return png
 
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 
 import numpy as np
 import pytest
@@ -99,9 +100,29 @@ def test_plot_from_csv_only(tmp_path):
         w.writerows(rows)
     png = fig1.plot(path, tmp_path / "figs", "small")
     assert png.exists() and (tmp_path / "figs" / "fig1.pdf").exists()
+    summary = json.loads((tmp_path / "figs" / "fig1_spearman.json").read_text())
+    assert summary["seeds"] == 2 and summary["spearman"] == pytest.approx(1.0) and summary["ci95"] == [1.0, 1.0]
     assert fig1._spearman([1, 2, 3], [3, 2, 1]) == pytest.approx(-1.0)
+    assert fig1._spearman([1, 2, 3], [1, 2, 2]) == pytest.approx(0.75 ** 0.5)  # tied ranks averaged
     with pytest.raises(ValueError, match="no rows of profile"):
         fig1.plot(path, tmp_path / "figs", "paper")
+
+
+def test_spearman_ci_over_seeds():
+    # Six viewpoints whose seeds agree on the order: every resample gives rho = 1.
+    mi = [[2.0 - 0.3 * i, 2.01 - 0.3 * i] for i in range(6)]
+    ret = [[600 - 100 * i, 610 - 100 * i] for i in range(6)]
+    assert fig1.spearman_ci(mi, ret) == (pytest.approx(1.0), pytest.approx(1.0), pytest.approx(1.0))
+    # Two viewpoints swap places between the two seeds. Means: MI (1, 2, 3) vs return
+    # (10, 25, 25 + e) -> rho = 1; a resample that draws seed 1 for both swapped viewpoints
+    # orders returns (10, 30, 20): rho = 0.5, so the CI reaches down to 0.5 but not below.
+    mi = [[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]
+    ret = [[10.0, 10.0], [20.0, 30.0], [30.1, 20.0]]
+    rho, low, high = fig1.spearman_ci(mi, ret, reps=500)
+    assert rho == pytest.approx(1.0) and low == pytest.approx(0.5) and high == pytest.approx(1.0)
+    # One seed: no CI.
+    rho, low, high = fig1.spearman_ci([[1.0], [2.0], [3.0]], [[3.0], [2.0], [1.0]])
+    assert rho == pytest.approx(-1.0) and math.isnan(low) and math.isnan(high)
 
 
 def test_cli_rejects_bad_arguments(tmp_path, capsys):
