@@ -52,6 +52,8 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
                    help="torch threads per run (default: local CPUs // workers; slurm: --cpus)")
     p.add_argument("--dry-run", action="store_true", help="print the plan and projected hours; train nothing")
     p.add_argument("--results", default="results", help="folder of results/<experiment>.csv (default results)")
+    p.add_argument("--figures", default="paper_figures", help="folder of the figures and tables drawn at the end "
+                   "(default paper_figures)")
     p.add_argument("--bench", default="results/bench", help="benchmark JSONs the dry run projects hours from")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     s = p.add_argument_group("slurm")
@@ -174,7 +176,7 @@ def collect_results(experiment: str, runs, args) -> None:
     path = collect(experiment, done, root=args.runs, out=args.results)
     print(f"[sweep] {len(done)} finished runs collected into {path}")
     if done:
-        plots_main([experiment, "--from", str(path)])
+        plots_main([experiment, "--from", str(path), "--out", str(args.figures)])
 
 
 def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:

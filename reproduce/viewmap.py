@@ -347,10 +347,12 @@ def mine_config(steps: int, seed: int, device: str):
 def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAULT_ELEVATIONS,
                     azimuths=DEFAULT_AZIMUTHS, steps: int | None = None, centre: str = "mean", mine: bool = False,
                     mine_steps: int = DEFAULT_MINE_STEPS, seed: int = 0, device: str = "cpu", samples: int = 1, wm=None,
-                    progress: Callable[[str], None] | None = print) -> tuple[list[dict], dict]:
+                    progress: Callable[[str], None] | None = print,
+                    thumbs: dict | None = None) -> tuple[list[dict], dict]:
     """One row per pose (COLUMNS, plus MINE_COLUMNS with `mine`) and the metadata of the map.
 
-    `wm` replaces the run's world model (tests use a hand-made one).
+    `wm` replaces the run's world model (tests use a hand-made one). A `thumbs` dict receives
+    {(grid, d, az, el): the (3, H, W) uint8 frame of the middle state} for the frames figure.
     """
     import torch
 
@@ -384,6 +386,8 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
         reset_matches = reset_like_episode(env, run)
         for i, (grid, pose) in enumerate(poses):
             frames = render_frames(env, states, pose, image_size)
+            if thumbs is not None:
+                thumbs[(grid, *map(float, pose))] = frames[len(frames) // 2]
             gen = torch.Generator(device=wm_device).manual_seed(int(seed))  # the same draws at every pose
             seq = filter_sequence(wm, frames, motor, gen, samples)
             cond = view_condition(cfg.model.condition, pose, env.task.bounds, env.task.start_pose, n)
@@ -539,8 +543,9 @@ def main(argv: list[str] | None = None) -> int:
         if cfg.intrinsic.source == "env":
             print("reproduce viewmap: note: this run's sensory reward was the env reward (intrinsic.source=env); "
                   "r_s is the intrinsic combination it did not train on", file=sys.stderr)
+        thumbs: dict = {}
         rows, meta = compute_viewmap(run, args.distances, args.elevations, args.azimuths, args.steps, args.centre,
-                                     args.mine, args.mine_steps, args.seed, args.device, args.samples)
+                                     args.mine, args.mine_steps, args.seed, args.device, args.samples, thumbs=thumbs)
     except ViewmapError as err:
         print(f"reproduce viewmap: {err}", file=sys.stderr)
         return 2
@@ -551,9 +556,10 @@ def main(argv: list[str] | None = None) -> int:
         print("[viewmap] Spearman rho with MINE's I(image; state) over the poses: "
               + ", ".join(f"{t} {rho:+.2f}" for t, rho in meta["spearman_vs_mine"].items()))
     if not args.no_figures:
-        from reproduce.figures.viewmap import plot_viewmap
+        from reproduce.figures.viewmap import plot_frames, plot_viewmap
 
-        for path in plot_viewmap(csv_path, meta, run.camera_pose, args.figures):
+        for path in [*plot_viewmap(csv_path, meta, run.camera_pose, args.figures),
+                     plot_frames(thumbs, meta, args.figures)]:
             print(f"[viewmap] figure {path}")
     return 0
 

@@ -93,9 +93,10 @@ def test_rerun_of_a_finished_sweep_trains_nothing_and_status_says_done(killed_an
     after_kill = (cwd / "status_after_kill.txt").read_text()
     assert "stopped" in after_kill and "step 1,000 / 1,200" in after_kill, after_kill
     before = {m: (cwd / r / "eval.csv").read_text() for m, r in RUNS.items()}
-    again = reproduce(cwd, *SWEEP, "--workers", "2", "--no-progress")
+    again = reproduce(cwd, *SWEEP, "--workers", "2", "--no-progress", "--figures", "figs_elsewhere")
     assert again.returncode == 0 and "2 done, 0 failed" in again.stdout and "started" not in again.stdout
     assert before == {m: (cwd / r / "eval.csv").read_text() for m, r in RUNS.items()}
+    assert (cwd / "figs_elsewhere" / "fig3.png").exists()  # --figures moves the drawing, nothing else
     status = reproduce(cwd, "status", *SWEEP)
     assert status.returncode == 0 and "2 runs: 2 done, 0 running, 0 stopped, 0 failed, 0 not started" in status.stdout
     dry = reproduce(cwd, *SWEEP, "--dry-run")

@@ -65,6 +65,7 @@ def test_map_of_smoke_run(smoke_run, tmp_path, capsys):
     assert meta["reset_matches_episode"] is True  # the evaluation episode's env seed was recovered
     for grid in ("d_el", "az_el"):
         assert (figs / f"viewmap_moser_smoke_seed0_{grid}.png").stat().st_size > 10_000
+    assert (figs / "viewmap_moser_smoke_seed0_frames.png").stat().st_size > 10_000  # the frames at each pose
 
 
 def test_mine_columns(loaded):

@@ -117,3 +117,38 @@ def plot_viewmap(csv_path: str | Path, meta: dict, camera_pose: np.ndarray | Non
         if (frame["grid"] == grid).any():
             paths.append(plot_grid(frame, grid, meta, camera_pose, Path(out_dir) / f"viewmap_{meta['run']}_{grid}.png"))
     return paths
+
+
+def plot_frames(thumbs: dict, meta: dict, out_dir: str | Path) -> Path:
+    """paper_figures/viewmap_<run>_frames.png: what the model saw at each pose of each grid (the
+    episode's middle state), laid out as the heat maps are (elevation up, d or az across)."""
+    grids = [g for g in AXES if any(k[0] == g for k in thumbs)]
+    fig = plt.figure(figsize=(6.5 * len(grids), 4.8))
+    sub = fig.subfigures(1, len(grids), squeeze=False)[0]
+    for panel, grid in zip(sub, grids):
+        xcol = AXES[grid][0]
+        keys = [k for k in thumbs if k[0] == grid]
+        xs = sorted({k[1 + POSE_INDEX[xcol]] for k in keys})
+        els = sorted({k[3] for k in keys}, reverse=True)  # highest elevation on top, as the heat maps
+        axes = panel.subplots(len(els), len(xs), squeeze=False)
+        for key in keys:
+            i, j = els.index(key[3]), xs.index(key[1 + POSE_INDEX[xcol]])
+            axes[i][j].imshow(np.moveaxis(thumbs[key], 0, -1))
+        for i, el in enumerate(els):
+            for j, x in enumerate(xs):
+                ax = axes[i][j]
+                ax.set_xticks([])
+                ax.set_yticks([])
+                if i == len(els) - 1:
+                    ax.set_xlabel(f"{x:g}", fontsize=8)
+                if j == 0:
+                    ax.set_ylabel(f"el {el:g}", fontsize=8)
+        c = meta["centre_pose"]
+        fixed = f"az = {c[1]:.1f} deg" if grid == "d_el" else f"d = {c[0]:.2f}"
+        panel.suptitle(f"{grid.replace('_', ' x ')} at {fixed}: {AXES[grid][1]} across", fontsize=9)
+    fig.suptitle(f"{meta['run']}: the frame of the episode's middle state at each pose", fontsize=10, y=1.06)
+    out = Path(out_dir) / f"viewmap_{meta['run']}_frames.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out
