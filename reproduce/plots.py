@@ -32,6 +32,8 @@ DRAWERS: dict[str, str] = {
     "table2": "reproduce.figures.tables:table2",
     "alpha": "reproduce.figures.curves:alpha",
     "intrinsic": "reproduce.figures.curves:intrinsic",
+    "precision": "reproduce.figures.curves:comparison",
+    "camera_floor": "reproduce.figures.curves:comparison",
 }
 """Experiment -> 'module:function(frame, out_dir, Options) -> list[Path]' drawing it."""
 

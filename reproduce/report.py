@@ -41,6 +41,11 @@ PAPER = {
     "table2": "Appendix Table 2: final return of the ablations, mean \u00b1 std over 4 seeds.",
     "alpha": "Appendix Fig. 4: the sensory SAC temperature over training.",
     "intrinsic": "Appendix E.4: the AMIM, NFP and FRM rewards over training.",
+    "precision": "No counterpart: the paper does not say which arithmetic it trained in. The harness's check that "
+                 "bf16 learns as fp32 does (docs/moser.md, Speed).",
+    "camera_floor": "No counterpart: \u00a75.4 reports that MOSER places the camera closer for cheetah, walker and "
+                    "reacher than for quadruped. The harness's check of the release's single sensory scale "
+                    "against a distance floor and per-axis scale (docs/viewpoints.md).",
 }
 """The paper's side of each section: what its figure shows (captions quoted where short)."""
 PAPER_NUMBERS = {"fig3": ("table1", ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")),

@@ -53,11 +53,20 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     run_dir = Path(args.run_dir) if args.run_dir else Path(RunSpec(args.method, cfg.task, cfg.seed, args.preset).run_dir())
     from moser.trainer import ConfigMismatchError, RunFailedError
+    from reproduce.sweep import LOCK, run_lock
 
-    try:
-        result = run_method(args.method, cfg, run_dir)
-    except (ConfigMismatchError, RunFailedError) as err:
-        print(f"reproduce train: {err}", file=sys.stderr)
-        return 3
+    run_dir.mkdir(parents=True, exist_ok=True)
+    # The sweep's lock: a sweep (or a second `reproduce train`) never trains this directory at
+    # the same time, and `reproduce status` shows it as running.
+    with run_lock(run_dir) as locked:
+        if not locked:
+            print(f"reproduce train: another process is training {run_dir} (it holds {run_dir / LOCK})",
+                  file=sys.stderr)
+            return 3
+        try:
+            result = run_method(args.method, cfg, run_dir)
+        except (ConfigMismatchError, RunFailedError) as err:
+            print(f"reproduce train: {err}", file=sys.stderr)
+            return 3
     print(f"final evaluation return: {result.get('return')} (run directory {run_dir})")
     return 0

@@ -2,6 +2,8 @@
 resume, restored state, determinism, refused config changes, non-finite losses, bad input."""
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import shutil
 from pathlib import Path
@@ -102,6 +104,21 @@ def test_changed_config_is_refused(reference_run: Path, capsys):
     assert code == 3
     err = capsys.readouterr().err
     assert "different config" in err and "model.deter" in err
+
+
+def test_a_run_directory_in_use_is_refused(tmp_path: Path, capsys):
+    from reproduce.registry import RunSpec
+    from reproduce.sweep import run_lock, run_state, train_job
+
+    run = tmp_path / "busy"
+    run.mkdir()
+    with run_lock(run) as locked:  # as a sweep worker (or another `reproduce train`) holds it
+        assert locked
+        assert train_main([*SMOKE, "--run-dir", str(run)]) == 3
+        assert "another process is training" in capsys.readouterr().err
+        assert not (run / "config.json").exists()  # nothing was written
+        job = dataclasses.replace(train_job(RunSpec("moser", "walker_walk", 3, "smoke"), str(tmp_path)), run_dir=str(run))
+        assert run_state(job).status == "running"  # what `reproduce status` shows for it
 
 
 def test_bad_input_is_refused(tmp_path: Path, capsys):

@@ -158,6 +158,19 @@ def test_table2_from_fig5a(tmp_path):
 
 
 # ----- rliable aggregates -----------------------------------------------------------------------
+@pytest.mark.parametrize("name, variant_label", [("precision", "MOSER (fp32)"), ("camera_floor", "MOSER (dmin1-scale)")])
+def test_harness_comparison_final_returns(tmp_path, name, variant_label):
+    paths = plots.draw(name, plots.load_frame(name, RESULTS), tmp_path, Options(quiet=True))
+    assert (tmp_path / f"{name}.png").exists() and len(paths) == 4
+    tidy = pd.read_csv(tmp_path / f"{name}.csv").set_index("label")
+    # By hand from the fixture: step-1000 returns 100, 120 (default) and 110, 130 (variant).
+    assert tidy.loc["MOSER", "final_mean"] == pytest.approx(110)
+    assert tidy.loc["MOSER", "final_std"] == pytest.approx(20 / 2 ** 0.5)
+    assert tidy.loc[variant_label, "final_mean"] == pytest.approx(120) and tidy.loc[variant_label, "seeds"] == 2
+    assert tidy.loc[variant_label, "per_seed"] == "0:110.0 1:130.0"
+    assert "| MOSER | Walker Walk | 110 ± 14 | 2 |" in (tmp_path / f"{name}.md").read_text()
+
+
 def test_rliable_ci_reproducible_and_brackets_the_point():
     frame = read_results(RESULTS / "fig4.csv", "fig4")
     scores, notes = aggregates.score_matrices(frame)

@@ -13,7 +13,8 @@ from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import Options
 
 RESULTS = Path(__file__).parent / "fixtures" / "results"
-FIGURES = ["fig3", "fig4", "fig5a", "fig5b", "fig6", "fig6_training", "fig7", "alpha", "intrinsic"]
+FIGURES = ["fig3", "fig4", "fig5a", "fig5b", "fig6", "fig6_training", "fig7", "alpha", "intrinsic", "precision",
+           "camera_floor"]
 
 
 @pytest.fixture(scope="module")

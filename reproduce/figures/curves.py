@@ -1,5 +1,5 @@
-"""Curves over training: Fig. 3 (DMC learning curves), the sensory temperature (appendix Fig. 4)
-and the intrinsic rewards (appendix E.4). One helper, `draw_curves`, draws every curve of the
+"""Curves over training: Fig. 3 (DMC learning curves), the sensory temperature (appendix Fig. 4),
+the intrinsic rewards (appendix E.4) and the harness's own comparisons (precision, camera_floor). One helper, `draw_curves`, draws every curve of the
 project (also Fig. 6's camera over training): mean over seeds with a min-max band."""
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import numpy as np
 import pandas as pd
 
 from reproduce.experiments import DMC_TASKS
-from reproduce.figures.common import (BAND, RUN_KEYS, STEPS, Options, empty_panel, figure_legend, label_colours,
-                                      ordered_tasks, paper_numbers, plt, profile_note, save, suptitle, task_title)
+from reproduce.figures.common import (BAND, RUN_KEYS, STEPS, Options, empty_panel, figure_legend, final_rows, fmt,
+                                      label_colours, mean_std, ordered_tasks, paper_numbers, plt, profile_note, save,
+                                      suptitle, task_title, write_table)
 
 MAX_POINTS = 200
 """Above this many distinct steps (train.csv: one row per episode), runs are binned to 100 bins."""
@@ -111,3 +112,34 @@ def intrinsic(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list
     """AMIM, NFP and FRM (episode means) over training, per DMC task (appendix E.4)."""
     return _over_training(frame, out, "intrinsic", {"r_amim": "AMIM reward", "r_nfp": "NFP reward",
                                                     "r_frm": "FRM reward"}, "Intrinsic rewards over training")
+
+
+def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
+    """The harness's own comparisons (precision, camera_floor): return vs env steps per task, one
+    line per (method, variant), and <name>.md / .csv with each label's final return per task
+    (mean ± std over seeds, and every seed's)."""
+    name = str(frame["experiment"].iloc[0])
+    tasks = ordered_tasks(frame)
+    colours = label_colours(frame)
+    fig, axes = _panels(len(tasks))
+    for ax, task in zip(axes[0], tasks):
+        draw_curves(ax, frame[frame["task"] == task], "return", colours=colours, title=task_title(task))
+    axes[0][0].set_ylabel("episode return")
+    figure_legend(fig, axes)
+    suptitle(fig, f"{name} (ours, {profile_note(frame)}): {BAND}")
+    paths = save(fig, out, name, bottom=0.15)
+    finals = final_rows(frame)
+    rows = []
+    for (label, task), part in finals.groupby(["label", "task"], sort=False):
+        mean, std, n = mean_std(part["return"])
+        rows.append({"label": label, "task": task, "final_mean": mean, "final_std": std, "seeds": n,
+                     "final_step": int(part["step"].max()),
+                     "per_seed": " ".join(f"{int(s)}:{r:.1f}" for s, r in zip(part["seed"], part["return"]))})
+    tidy = pd.DataFrame(rows)
+    shown = pd.DataFrame({"method": tidy["label"], "task": tidy["task"].map(task_title),
+                          "final return": [fmt(m, s) for m, s in zip(tidy["final_mean"], tidy["final_std"])],
+                          "seeds": tidy["seeds"], "per seed": tidy["per_seed"]})
+    tables = write_table(shown, tidy, out, name, f"{name}: final return ({profile_note(frame)}; mean ± std over seeds)")
+    if not opts.quiet:
+        print(tables[0].read_text())
+    return paths + tables
