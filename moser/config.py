@@ -112,6 +112,12 @@ class SensoryConfig(SacConfig):
     log_std_min: float = -5.0
     log_std_max: float = 2.0
     """The release uses [-2, 5] (reversed); we keep the usual SAC bounds."""
+    reward_baseline: float = 0.0
+    """Rate of a running mean subtracted from r^s before the transition is stored (0: off, as
+    in the release). r^s rises as the world model trains (walker: AMIM from -44 to -18 nats in
+    20k steps), so without it 90-96% of the replay's reward variance says when a block was
+    collected, not where the camera was (docs/viewpoints.md). 0.02 averages over about one
+    walker episode (50 blocks)."""
 
 
 @dataclass(frozen=True)
@@ -235,7 +241,7 @@ PRECISIONS = ("auto", "fp32", "bf16")
 
 # Options added after runs already existed, with the value that computes what those runs did: a
 # saved config without the key resumes when the new config has exactly this value.
-ADDED_OPTIONS: dict[str, Any] = {"camera.d_min": None}
+ADDED_OPTIONS: dict[str, Any] = {"camera.d_min": None, "sensory.reward_baseline": 0.0}
 
 _SMALL_MODEL = dict(cnn_depth=8, embed=256, deter=128, hidden=128, stoch=16, classes=16, reward_units=128)
 
@@ -433,6 +439,8 @@ def validate(cfg: RunConfig) -> None:
         raise ConfigError("seed_env_steps and updates_per_train must be >= 0")
     if hasattr(cfg, "model") and not hasattr(cfg, "sensory") and cfg.model.condition != "none":
         raise ConfigError(f"model.condition={cfg.model.condition!r} needs a sensory policy; a fixed-view Dreamer takes none")
+    if hasattr(cfg, "sensory") and not 0 <= cfg.sensory.reward_baseline <= 1:
+        raise ConfigError(f"sensory.reward_baseline is a running-mean rate in [0, 1] (0: off); got {cfg.sensory.reward_baseline}")
     if hasattr(cfg, "intrinsic"):
         for name in ("amim", "nfp", "frm"):
             if getattr(cfg.intrinsic, name) < 0:

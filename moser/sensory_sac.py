@@ -57,6 +57,8 @@ class SensorySAC(SAC):
     def __init__(self, cfg: SensoryConfig, obs_dim: int = 3, action_dim: int = 3, device: str | torch.device = "cpu"):
         super().__init__(obs_dim, action_dim, cfg, device=device)
         self.replay = SensoryReplay(obs_dim, action_dim)
+        self.baseline: float | None = None
+        """Running mean of r^s (cfg.reward_baseline > 0); None before the first block."""
 
     @torch.no_grad()
     def act(self, camera_state: np.ndarray, deterministic: bool = False) -> np.ndarray:
@@ -70,7 +72,17 @@ class SensorySAC(SAC):
         return {f"sensor_{k}": v for k, v in super().update(batch).items()}
 
     def observe(self, obs, action, reward: float, next_obs, done: bool, rng: np.random.Generator) -> dict[str, float]:
-        """Store a sensory transition and, once the replay holds a batch, update (release schedule)."""
+        """Store a sensory transition and, once the replay holds a batch, update (release schedule).
+
+        With cfg.reward_baseline = rate > 0 the stored reward is r - b, where b is the running mean
+        of the earlier blocks' r (b starts at the first r), then b += rate * (r - b)."""
+        rate = self.cfg.reward_baseline
+        if rate > 0:
+            if self.baseline is None:
+                self.baseline = float(reward)
+            centred = float(reward) - self.baseline
+            self.baseline += rate * (float(reward) - self.baseline)
+            reward = centred
         self.replay.add(obs, action, reward, next_obs, done)
         scalars: dict[str, float] = {}
         if self.replay.size >= self.cfg.batch:
@@ -80,8 +92,9 @@ class SensorySAC(SAC):
 
     def checkpoint(self) -> dict:
         """Networks, optimisers and replay."""
-        return {**super().checkpoint(), "replay": self.replay.state_dict()}
+        return {**super().checkpoint(), "replay": self.replay.state_dict(), "baseline": self.baseline}
 
     def restore(self, state: dict) -> None:
         super().restore(state)
         self.replay.load_state_dict(state["replay"])
+        self.baseline = state.get("baseline")

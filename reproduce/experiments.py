@@ -59,9 +59,16 @@ class ExperimentSpec:
 _ABLATION_VARIANTS = tuple((f"-{name}", (override,)) for name, (override, _) in ABLATIONS.items())
 _FREQUENCY_VARIANTS = tuple((f"k={k}", (f"sensor_every={k}",)) for k in SENSOR_FREQUENCIES)
 _FIG7_BUDGET = {"paper": 500_000}  # Fig. 7 reads 100K, 250K and 500K
-CAMERA_FLOOR = "dmin1-scale"
-"""Variant of camera_floor: no pose closer than d = 1, and each axis crossing its box in about 40
-sensory steps (10 / 40 distance units, 180 / 40 degrees), instead of 1 unit and 1 degree."""
+CAMERA_VARIANTS: tuple[Variant, ...] = (
+    DEFAULT,
+    # No pose closer than d = 1, and each axis crossing its box in about 40 sensory steps
+    # (10 / 40 distance units, 180 / 40 degrees) instead of 1 unit and 1 degree.
+    ("dmin1-scale", ("camera.d_min=1", "sensor_scale=0.25,4.5,4.5")),
+    # r^s minus its running mean (rate 0.02: about one walker episode of 50 blocks), so that the
+    # replay's rewards say where the camera was rather than how old the world model was.
+    ("rs-centred", ("sensory.reward_baseline=0.02",)),
+)
+"""The variants of camera_variants (docs/viewpoints.md)."""
 
 EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
     ExperimentSpec("fig3", "Fig. 3", "DMC learning curves: MOSER and the five baselines on four tasks",
@@ -91,11 +98,10 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
     ExperimentSpec("precision", "harness (docs/moser.md, Speed)",
                    "MOSER on walker_walk in the default precision (bf16 where native) and in fp32: the curves should overlap",
                    cells=(Cell(("moser",), ("walker_walk",), (DEFAULT, ("fp32", ("precision=fp32",)))),)),
-    ExperimentSpec("camera_floor", "harness (docs/viewpoints.md)",
-                   "MOSER on walker_walk with the release's single sensory scale, and with a distance floor "
-                   "d >= 1 and a per-axis scale (0.25, 4.5, 4.5)",
-                   cells=(Cell(("moser",), ("walker_walk",),
-                               (DEFAULT, (CAMERA_FLOOR, ("camera.d_min=1", "sensor_scale=0.25,4.5,4.5")))),)),
+    ExperimentSpec("camera_variants", "harness (docs/viewpoints.md)",
+                   "MOSER on walker_walk as the release has it; with a distance floor d >= 1 and a per-axis "
+                   "sensory scale (0.25, 4.5, 4.5); with r^s centred by a running mean before the sensory SAC stores it",
+                   cells=(Cell(("moser",), ("walker_walk",), CAMERA_VARIANTS),)),
 )}
 
 

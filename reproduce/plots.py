@@ -33,7 +33,7 @@ DRAWERS: dict[str, str] = {
     "alpha": "reproduce.figures.curves:alpha",
     "intrinsic": "reproduce.figures.curves:intrinsic",
     "precision": "reproduce.figures.curves:comparison",
-    "camera_floor": "reproduce.figures.curves:comparison",
+    "camera_variants": "reproduce.figures.curves:comparison",
 }
 """Experiment -> 'module:function(frame, out_dir, Options) -> list[Path]' drawing it."""
 

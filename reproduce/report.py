@@ -43,9 +43,9 @@ PAPER = {
     "intrinsic": "Appendix E.4: the AMIM, NFP and FRM rewards over training.",
     "precision": "No counterpart: the paper does not say which arithmetic it trained in. The harness's check that "
                  "bf16 learns as fp32 does (docs/moser.md, Speed).",
-    "camera_floor": "No counterpart: \u00a75.4 reports that MOSER places the camera closer for cheetah, walker and "
-                    "reacher than for quadruped. The harness's check of the release's single sensory scale "
-                    "against a distance floor and per-axis scale (docs/viewpoints.md).",
+    "camera_variants": "No counterpart: \u00a75.4 reports that MOSER places the camera closer for cheetah, walker and "
+                    "reacher than for quadruped. The harness's check of the release's sensory setup against a distance "
+                    "floor with a per-axis scale, and against r^s centred by a running mean (docs/viewpoints.md).",
 }
 """The paper's side of each section: what its figure shows (captions quoted where short)."""
 PAPER_NUMBERS = {"fig3": ("table1", ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")),

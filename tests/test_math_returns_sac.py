@@ -16,7 +16,7 @@ import pytest
 import torch
 from torch.distributions import Independent, Normal, TanhTransform, TransformedDistribution
 
-from moser.config import make_config
+from moser.config import ConfigError, make_config
 from moser.motor import lambda_returns
 from moser.sensory_sac import SensorySAC
 
@@ -213,3 +213,25 @@ def test_alpha_loss_gradient_sign_by_hand():
     entropy = scalars["sensor_entropy"]
     expected_step = -math.exp(before) * (entropy - 3.0)  # -lr * gradient
     assert sac.log_alpha.item() - before == pytest.approx(expected_step, rel=1e-4)
+
+
+def test_sensory_reward_baseline_subtracts_the_running_mean_of_earlier_blocks():
+    rng = np.random.default_rng(0)
+    obs = np.zeros(3, np.float32)
+    rewards = [1.0, 2.0, 4.0, 4.0]
+    sac = _sac(reward_baseline=0.5, batch=100)  # no update: only what is stored
+    for r in rewards:
+        sac.observe(obs, obs, r, obs, False, rng)
+    # By hand: b = 1 (the first r) -> stored 0; b -> 1.5 after r = 2 (stored 2 - 1 = 1); r = 4: stored
+    # 4 - 1.5 = 2.5, b -> 2.75; r = 4: stored 1.25, b -> 3.375.
+    assert sac.replay.data["reward"][:4].tolist() == pytest.approx([0.0, 1.0, 2.5, 1.25])
+    assert sac.baseline == pytest.approx(3.375)
+    restored = _sac(reward_baseline=0.5, batch=100)
+    restored.restore(sac.checkpoint())
+    assert restored.baseline == pytest.approx(3.375)  # a resumed run keeps centring where it was
+    plain = _sac(batch=100)  # the default (the release): r^s stored as is
+    for r in rewards:
+        plain.observe(obs, obs, r, obs, False, rng)
+    assert plain.replay.data["reward"][:4].tolist() == pytest.approx(rewards) and plain.baseline is None
+    with pytest.raises(ConfigError, match="reward_baseline"):
+        make_config("smoke", ["sensory.reward_baseline=2"])

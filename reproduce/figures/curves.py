@@ -1,6 +1,7 @@
 """Curves over training: Fig. 3 (DMC learning curves), the sensory temperature (appendix Fig. 4),
-the intrinsic rewards (appendix E.4) and the harness's own comparisons (precision, camera_floor). One helper, `draw_curves`, draws every curve of the
-project (also Fig. 6's camera over training): mean over seeds with a min-max band."""
+the intrinsic rewards (appendix E.4) and the harness's own comparisons (precision,
+camera_variants). One helper, `draw_curves`, draws every curve of the project (also Fig. 6's
+camera over training): mean over seeds with a min-max band."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -115,7 +116,7 @@ def intrinsic(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list
 
 
 def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
-    """The harness's own comparisons (precision, camera_floor): return vs env steps per task, one
+    """The harness's own comparisons (precision, camera_variants): return vs env steps per task, one
     line per (method, variant), and <name>.md / .csv with each label's final return per task
     (mean ± std over seeds, and every seed's)."""
     name = str(frame["experiment"].iloc[0])
