@@ -58,6 +58,8 @@ class RunData:
     eval_step: int
     episode_seed: int | None = None
     """The env seed of that evaluation episode (None if it could not be recovered)."""
+    sensory_replay: dict | None = None
+    """The checkpoint's sensory replay state (reproduce/sensory_replay.py), if it has one."""
 
 
 # ----------------------------------------------------------------------------- the run directory
@@ -129,7 +131,9 @@ def load_run(run_dir: str | Path) -> RunData:
                            f"{states.shape}, {actions.shape}, {camera_pose.shape}")
     counters = state.get("counters", {}) if isinstance(state, dict) else {}
     seed = eval_episode_seed(run_dir, cfg, step, counters.get("evals"))
-    return RunData(run_dir, run_name(run_dir), cfg, agent["wm"], states, actions, camera_pose, step, seed)
+    sensory = agent.get("sensory") or {}
+    return RunData(run_dir, run_name(run_dir), cfg, agent["wm"], states, actions, camera_pose, step, seed,
+                   sensory.get("replay"))
 
 
 def eval_episode_seed(run_dir: Path, cfg, step: int, evals: int | None) -> int | None:
@@ -423,8 +427,22 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
         "mine": dataclasses.asdict(mine_config(mine_steps, seed, device)) if mine else None,
         "columns": COLUMNS + (MINE_COLUMNS if mine else []), "wall_s": time.time() - t0,
         "spearman_vs_mine": rank_agreement(rows) if mine else None,
+        "sensory_replay": replay_structure(run),
     }
     return rows, meta
+
+
+def replay_structure(run: RunData) -> dict | None:
+    """reproduce.sensory_replay.reward_structure of the run's sensory replay (None without one)."""
+    import math
+
+    from moser.envs import get_task
+    from reproduce.sensory_replay import reward_structure
+
+    if run.sensory_replay is None:
+        return None
+    k = run.cfg.sensor_every or get_task(run.cfg.task).sensor_every
+    return reward_structure(run.sensory_replay, math.ceil(get_task(run.cfg.task).episode_steps / k))
 
 
 def rank_agreement(rows: list[dict]) -> dict[str, float] | None:
@@ -552,6 +570,10 @@ def main(argv: list[str] | None = None) -> int:
     csv_path, json_path = write_outputs(rows, meta, args.out)
     print(f"[viewmap] {len(rows)} poses x {meta['frames']} frames in {meta['wall_s']:.0f} s -> {csv_path} "
           f"({json_path.name})")
+    if meta["sensory_replay"]:
+        from reproduce.sensory_replay import describe
+
+        print(f"[viewmap] {describe(meta['sensory_replay'])}")
     if meta["spearman_vs_mine"]:
         print("[viewmap] Spearman rho with MINE's I(image; state) over the poses: "
               + ", ".join(f"{t} {rho:+.2f}" for t, rho in meta["spearman_vs_mine"].items()))

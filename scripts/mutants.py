@@ -56,6 +56,7 @@ BL = "tests/test_moser_blocks.py"
 TR = "tests/test_moser_train.py"
 PL = "tests/test_plots.py"
 PR = "tests/test_precision.py::test_drq_sac_bf16_matches_fp32"
+VM = "tests/test_viewmap.py::test_sensory_replay_reward_structure_by_hand tests/test_viewmap.py::test_rank_agreement_with_mine_by_hand"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
 
 MUTANTS: list[M] = [
@@ -131,6 +132,9 @@ MUTANTS: list[M] = [
     M("rliable_unseeded", "reproduce/figures/aggregates.py", "        np.random.seed(seed)  # StratifiedBootstrap", "        pass  # StratifiedBootstrap", PL, "bootstrap CIs not reproducible"),
     M("baseline_after_update", "moser/sensory_sac.py", "            centred = float(reward) - self.baseline\n            self.baseline += rate * (float(reward) - self.baseline)\n", "            self.baseline += rate * (float(reward) - self.baseline)\n            centred = float(reward) - self.baseline\n", RS, "r^s centred by a mean that already includes it"),
     M("baseline_not_resumed", "moser/sensory_sac.py", "        self.baseline = state.get(\"baseline\")", "        self.baseline = None", RS, "the running mean of r^s restarts on resume"),
+    M("replay_share_swapped", "reproduce/sensory_replay.py", "between = float(means.var() / total)", "between = float((reward - means).var() / total)", VM, "within-episode variance reported as between"),
+    M("replay_corr_not_demeaned", "reproduce/sensory_replay.py", "p_res = (pose - pose.mean(1, keepdims=True)).reshape(n, -1)", "p_res = pose.reshape(n, -1)", VM, "within-episode correlation mixes in the camera's drift"),
+    M("rank_reversed", "reproduce/viewmap.py", "rho[t] = float(\"nan\") if constant else float(spearmanr(values, mine).statistic)", "rho[t] = float(\"nan\") if constant else -float(spearmanr(values, mine).statistic)", VM, "viewmap's rank agreement with MINE reversed"),
     M("sac_bf16_outputs", "moser/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
     M("sac_bf16_ignored", "moser/sac.py", "        self.autocast_dtype = autocast_dtype\n", "        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
     M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),

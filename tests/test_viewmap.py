@@ -88,6 +88,32 @@ def test_rank_agreement_with_mine_by_hand():
     assert viewmap.rank_agreement(rows[:2] + [rows[4]]) is None  # two distinct poses
 
 
+def test_sensory_replay_reward_structure_by_hand():
+    from reproduce.sensory_replay import reward_structure
+
+    def replay(rewards, d):
+        obs = np.stack([np.asarray(d, float), np.zeros(len(d)), np.linspace(0, 1, len(d))], 1)
+        return {"size": len(rewards) + 1, "data": {"reward": np.asarray(rewards + [99.0]),  # + a partial episode
+                                                    "obs": np.vstack([obs, [[9, 9, 9]]])}}
+
+    # Rewards 0, 2 | 4, 6: variance 5, episode means 1 | 5 (variance 4) -> 80% between episodes.
+    s = reward_structure(replay([0.0, 2.0, 4.0, 6.0], [0.1, 0.2, 0.1, 0.2]), blocks_per_episode=2)
+    assert s["episodes"] == 2 and s["blocks"] == 4 and s["between_share"] == pytest.approx(0.8)
+    assert s["within_corr"]["d"] == pytest.approx(1.0)  # within each episode r rises with d
+    assert math.isnan(s["within_corr"]["az"])  # az never varies
+    assert math.isnan(s["between_corr"]["d"])  # both episodes have mean d 0.15
+    assert (s["first_episode_mean"], s["last_episode_mean"]) == (1.0, 5.0)
+    # A reward that only moves with the model's age, while the camera drifts: all between episodes.
+    s = reward_structure(replay([0.0, 0.0, 10.0, 10.0], [0.1, 0.2, 0.5, 0.6]), blocks_per_episode=2)
+    assert s["between_share"] == pytest.approx(1.0) and s["between_corr"]["d"] == pytest.approx(1.0)
+    assert math.isnan(s["within_corr"]["d"])
+    # Residuals within episodes only: d - its episode mean (-0.05, 0.05 | 0.15, -0.15) against
+    # r - its episode mean (-0.5, 0.5 | -0.5, 0.5): -0.1 / sqrt(0.05 * 1) = -1 / sqrt(5).
+    s = reward_structure(replay([0.0, 1.0, 10.0, 11.0], [0.1, 0.2, 0.9, 0.6]), blocks_per_episode=2)
+    assert s["within_corr"]["d"] == pytest.approx(-5 ** -0.5)
+    assert reward_structure(replay([1.0, 2.0], [0.1, 0.2]), blocks_per_episode=2) is None  # one episode
+
+
 def test_refusals(smoke_run, tmp_path, capsys):
     def refused(args, *needles):
         assert viewmap.main(args) == 2
