@@ -96,7 +96,7 @@ def evaluate_state_policy(teacher: Teacher, episodes: int, seed: int, max_steps:
     return rets
 
 
-def _check_stored(path: Path, stored: dict, cfg: TeacherConfig) -> None:
+def check_stored(path: Path, stored: dict, cfg: TeacherConfig) -> None:
     """Refuse a stored teacher (teacher.json or checkpoint.pt) of an older format or another config."""
     if stored.get("format") != TEACHER_FORMAT:
         raise ValueError(f"{path} holds a teacher in format {stored.get('format', 1)} (fig1's former SAC); this "
@@ -113,7 +113,7 @@ def train_teacher(cfg: TeacherConfig, run_dir: Path, log: Log = print) -> Teache
     torch.manual_seed(cfg.seed)  # before any network is built: torch's default seed is random per process
     teacher = Teacher(cfg, dev)
     if final.exists() and meta_path.exists():
-        _check_stored(meta_path, json.loads(meta_path.read_text()), cfg)
+        check_stored(meta_path, json.loads(meta_path.read_text()), cfg)
         teacher.actor.load_state_dict(torch.load(final, map_location=dev))
         return teacher
     rng = np.random.default_rng(cfg.seed)
@@ -124,7 +124,7 @@ def train_teacher(cfg: TeacherConfig, run_dir: Path, log: Log = print) -> Teache
     step, episodes, ep_ret, recent = 0, 0, 0.0, []
     if ckpt.exists():
         c = torch.load(ckpt, map_location=dev, weights_only=False)
-        _check_stored(ckpt, c, cfg)
+        check_stored(ckpt, c, cfg)
         teacher.restore(c["sac"])
         step, episodes, recent = c["step"], c["episodes"], c["recent"]
         for key, arr in c["replay"].items():

@@ -95,6 +95,13 @@ def fig1_jobs(profile: str, seeds: int, viewpoints: list[str] | None = None, out
     from reproduce import fig1
 
     teacher = str(fig1.teacher_dir(Path(out), profile))
+    meta = Path(teacher) / "teacher.json"
+    if meta.exists():  # an older teacher would count as done and fail every run that loads it
+        import json
+
+        from reproduce.fig1_policy import check_stored
+
+        check_stored(meta, json.loads(meta.read_text()), fig1.get_profile(profile).teacher)
     jobs = [Job(teacher, "reproduce.sweep:fig1_teacher", (("profile", profile), ("out", out)), profile=profile,
                 done_file="teacher.json", label=f"fig1/{profile}/teacher")]
     for run in fig1.plan(profile, seeds, viewpoints):

@@ -132,6 +132,17 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
     assert "run the sweep first" in capsys.readouterr().err
 
 
+def test_sweep_refuses_a_teacher_of_an_older_format_before_starting(tmp_path, capsys):
+    from reproduce.run_experiment import fig1_main
+
+    teacher = fig1.teacher_dir(tmp_path, "smoke")
+    teacher.mkdir(parents=True)
+    (teacher / "teacher.json").write_text(json.dumps({"format": 1}))
+    assert fig1_main(["--profile", "smoke", "--out", str(tmp_path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "format 1" in err and f"delete {teacher}" in err  # not 6 runs failing on load
+
+
 def test_plot_stage_needs_neither_torch_nor_mujoco_and_keeps_the_csv(tmp_path):
     import subprocess
     import sys
