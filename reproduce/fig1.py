@@ -389,7 +389,7 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
         ax.annotate(str(num), (m, r), textcoords="offset points", xytext=(5, 5), fontsize=8)
     rho, low, high = spearman_ci([m for m, _ in per_view], [r for _, r in per_view])
     n_seeds = max(s[5] for s in stats)
-    ci = f" [{low:.2f}, {high:.2f}] (95% bootstrap CI over seeds)" if np.isfinite(low) else ""
+    ci = f"\n95% bootstrap CI over seeds [{low:.2f}, {high:.2f}]" if np.isfinite(low) else ""
     ax.set_xlabel("I(O; S) estimated by MINE (nats)")
     ax.set_ylabel("test return")
     ax.set_title(f"Walker2d, profile {profile}, {n_seeds} seed(s); Spearman {rho:.2f}{ci}", fontsize=9)
