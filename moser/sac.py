@@ -38,11 +38,11 @@ class SquashedGaussianActor(nn.Module):
     """pi(a | s): tanh-squashed diagonal Gaussian, log-std bounded by tanh rescaling."""
 
     def __init__(self, obs_dim: int, action_dim: int, hidden: int, log_std_min: float, log_std_max: float,
-                 layers: int = 2):
+                 layers: int = 2, autocast_dtype: torch.dtype | None = None):
         super().__init__()
         self.net = mlp(obs_dim, hidden, layers, 2 * action_dim, act=nn.ReLU)
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
-        self.autocast_dtype: torch.dtype | None = None
+        self.autocast_dtype = autocast_dtype
         """torch.bfloat16: the MLP runs under autocast and its output is cast back to fp32."""
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -85,8 +85,8 @@ class SAC(nn.Module):
         self.target_entropy = -float(action_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
         self.encoder = encoder
         self.encoder_target = copy.deepcopy(encoder) if encoder is not None else None
-        self.actor = SquashedGaussianActor(obs_dim, action_dim, cfg.hidden, cfg.log_std_min, cfg.log_std_max, cfg.layers)
-        self.actor.autocast_dtype = autocast_dtype
+        self.actor = SquashedGaussianActor(obs_dim, action_dim, cfg.hidden, cfg.log_std_min, cfg.log_std_max, cfg.layers,
+                                           autocast_dtype)
         self.q1, self.q2, self.q1_target, self.q2_target = (
             mlp(obs_dim + action_dim, cfg.hidden, cfg.layers, q_heads, act=nn.ReLU) for _ in range(4))
         self.q1_target.load_state_dict(self.q1.state_dict())

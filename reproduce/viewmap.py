@@ -434,8 +434,6 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
 
 def replay_structure(run: RunData) -> dict | None:
     """reproduce.sensory_replay.reward_structure of the run's sensory replay (None without one)."""
-    import math
-
     from moser.envs import get_task
     from reproduce.sensory_replay import reward_structure
 

@@ -136,7 +136,7 @@ MUTANTS: list[M] = [
     M("replay_corr_not_demeaned", "reproduce/sensory_replay.py", "p_res = (pose - pose.mean(1, keepdims=True)).reshape(n, -1)", "p_res = pose.reshape(n, -1)", VM, "within-episode correlation mixes in the camera's drift"),
     M("rank_reversed", "reproduce/viewmap.py", "rho[t] = float(\"nan\") if constant else float(spearmanr(values, mine).statistic)", "rho[t] = float(\"nan\") if constant else -float(spearmanr(values, mine).statistic)", VM, "viewmap's rank agreement with MINE reversed"),
     M("sac_bf16_outputs", "moser/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
-    M("sac_bf16_ignored", "moser/sac.py", "        self.autocast_dtype = autocast_dtype\n", "        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
+    M("sac_bf16_ignored", "moser/sac.py", "q_heads\n        self.autocast_dtype = autocast_dtype\n", "q_heads\n        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
     M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 

@@ -13,13 +13,7 @@ from moser.mine import (MineConfig, MineResult, build_statistics_network, estima
 FAST = dict(steps=600, batch_size=256, lr=1e-3, eval_every=50)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    # Small MLPs on a shared 2-core box: 2 threads were up to 6x slower than 1 (oversubscription).
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
 
 
 def test_gaussian_truth_formula():
