@@ -261,7 +261,7 @@ class Trainer:
         if c.episodes % cfg.log_every_episodes == 0:
             eta = max(0, cfg.total_env_steps - c.env_steps) / max(1e-9, row["steps_per_s"])
             self._log(f"| train | step {c.env_steps:>8,} | ep {c.episodes:>4} | R {ep_return:8.1f} | "
-                      f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f}) | upd {agent.updates:>6} | "
+                      f"{self._camera_text(pose)} | upd {agent.updates:>6} | "
                       f"{row['steps_per_s']:6.1f} env steps/s | ETA {eta / 60:6.1f} min")
 
     def _evaluate(self, start_wall: float) -> None:
@@ -310,7 +310,13 @@ class Trainer:
         if frames:
             self._write_video(frames, c.env_steps)
         self._log(f"| eval  | step {c.env_steps:>8,} | R {row['return']:8.1f} +- {row['return_std']:.1f} | "
-                  f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f}) | {len(returns)} episodes")
+                  f"{self._camera_text(pose)} | {len(returns)} episodes")
+
+    def _camera_text(self, pose: np.ndarray) -> str:
+        """The log's camera field: the mean pose, or the fixed MJCF view(s), which have no pose."""
+        if np.all(np.isfinite(pose)):
+            return f"cam ({pose[0]:.2f}, {pose[1]:.1f}, {pose[2]:.1f})"
+        return f"cam {self.env.view_label}"
 
     def _write_camera_path(self, path: list, step: int) -> None:
         """camera_path.csv: the latest evaluation's first-episode camera path (for Fig. 6-style plots)."""

@@ -44,7 +44,7 @@ def test_dreamerv2_resumes_after_kill(dreamer_run: Path, tmp_path: Path):
 @pytest.mark.parametrize("method", [m for m in METHODS if m not in ("moser", "dreamerv2", "drq")])
 def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
     run = tmp_path / "run"
-    run_train("--method", method, "--task", "walker_walk", "--preset", "smoke", "--run-dir", str(run))
+    out = run_train("--method", method, "--task", "walker_walk", "--preset", "smoke", "--run-dir", str(run)).stdout
     for name in ("config.json", "env.json", "train.csv", "eval.csv", "checkpoint.pt", "DONE"):
         assert (run / name).exists(), name
     evals = rows(run / "eval.csv")
@@ -56,6 +56,7 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
         chunk = sorted((run / "replay").glob("chunk_*.npz"))[0]
         with np.load(chunk) as data:
             assert data["pixels"].shape[1:] == (6, 64, 64)  # two 3-channel views stacked
+        assert "| cam mjcf camera 0 + mjcf camera 1 |" in out and "nan" not in out  # fixed views have no pose
 
 
 def test_multiview_world_model_reads_and_writes_six_channels():

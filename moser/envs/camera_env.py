@@ -156,6 +156,15 @@ class CameraEnv(gym.Env):
 
     # ---- gymnasium API ---------------------------------------------------------------------
     @property
+    def view_label(self) -> str:
+        """The fixed views in words, for logs: "mjcf camera 0", "mjcf camera 0 + mjcf camera 1", a pose;
+        "active" for the movable camera (whose pose the logs print instead)."""
+        if self._views is None:
+            return "active"
+        return " + ".join(f"mjcf camera {v}" if kind == "mjcf" else "({:.2f}, {:.1f}, {:.1f})".format(*v)
+                          for kind, v in self._views)
+
+    @property
     def sensor_due(self) -> bool:
         """True when the NEXT step() applies the sensory part of the action (t % k == 0)."""
         return self.sensor_dim > 0 and self._t % self.sensor_every == 0
