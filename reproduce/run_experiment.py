@@ -51,6 +51,8 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads-per-worker", type=int, default=None,
                    help="torch threads per run (default: local CPUs // workers; slurm: --cpus)")
     p.add_argument("--dry-run", action="store_true", help="print the plan and projected hours; train nothing")
+    p.add_argument("--collect-only", action="store_true",
+                   help="train nothing: collect what every run has logged so far (unfinished ones included) and draw")
     p.add_argument("--results", default="results", help="folder of results/<experiment>.csv (default results)")
     p.add_argument("--figures", default="paper_figures", help="folder of the figures and tables drawn at the end "
                    "(default paper_figures)")
@@ -166,16 +168,21 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
                      progress=not args.no_progress)
 
 
-def collect_results(experiment: str, runs, args) -> None:
-    """results/<experiment>.csv from the finished runs, then its figures and tables (reproduce.plots)."""
+def collect_results(experiment: str, runs, args, unfinished: bool = False) -> None:
+    """results/<experiment>.csv from the finished runs (with `unfinished`: from every run that has
+    logged an evaluation), then its figures and tables (reproduce.plots)."""
     from reproduce.plots import main as plots_main
     from reproduce.results import collect
     from reproduce.sweep import is_done
 
     done = [r for r in runs if is_done(r.run_dir(args.runs))]
-    path = collect(experiment, done, root=args.runs, out=args.results)
-    print(f"[sweep] {len(done)} finished runs collected into {path}")
-    if done:
+    taken = [r for r in runs if (Path(r.run_dir(args.runs)) / "eval.csv").exists()] if unfinished else done
+    path = collect(experiment, taken, root=args.runs, out=args.results)
+    print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
+    partial = [r.run_dir(args.runs) for r in taken if r not in done]
+    if partial:  # their last evaluation is where they stand, not the budget's final return
+        print(f"[sweep] unfinished, collected up to their last evaluation: {', '.join(map(str, partial))}")
+    if taken:
         plots_main([experiment, "--from", str(path), "--out", str(args.figures)])
 
 
@@ -189,6 +196,9 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
     except ConfigError as err:
         return _error(f"reproduce {experiment}", err)
     title = f"{experiment}, profile {args.profile}, {len({r.seed for r in runs})} seed(s)"
+    if args.collect_only:
+        collect_results(*(collect or (experiment, runs)), args, unfinished=True)
+        return 0
     if args.dry_run:
         backend = (f"local, {args.workers} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")

@@ -209,3 +209,35 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert fig1.returncode == 0 and "3 runs (0 done, 3 to do)" in fig1.stdout, fig1.stderr
     assert "results/fig1/smoke/runs/behind_seed0   [after results/fig1/smoke/teacher]" in fig1.stdout
+
+
+def test_collect_only_draws_unfinished_runs_and_trains_nothing(tmp_path: Path, capsys):
+    from reproduce.experiments import plan
+
+    header = ["step", "return", "return_std", "return_min", "return_max", "episodes", "camera_d", "camera_az",
+              "camera_el", "final_camera_d", "final_camera_az", "final_camera_el", "wall_s"]
+    specs = plan("precision", "smoke", None, None, None)
+    finished = specs[0].run_dir(str(tmp_path / "runs"))
+    for i, spec in enumerate(specs):  # the first finished, the others stopped midway
+        run = Path(spec.run_dir(str(tmp_path / "runs")))
+        run.mkdir(parents=True)
+        with open(run / "eval.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(header)
+            for step in (0, 600) if i else (0, 600, 1200):
+                w.writerow([step, 10.0 * (i + 1) + step / 100, 1, 9, 11, 1, 3, 90, -45, 3, 90, -45, step / 10])
+        if i == 0:
+            (run / "DONE").write_text("")
+    argv = ["precision", "--profile", "smoke", "--collect-only", "--runs", str(tmp_path / "runs"),
+            "--results", str(tmp_path / "results"), "--figures", str(tmp_path / "figs")]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"{len(specs)} runs collected" in out and "(1 finished)" in out and "unfinished" in out
+    assert str(finished) not in out.split("unfinished", 1)[1]
+    with open(tmp_path / "results" / "precision.csv") as f:
+        got = list(csv.DictReader(f))
+    assert len(got) == 3 + 2 * (len(specs) - 1) and len(specs) >= 2
+    assert (tmp_path / "figs" / "precision.png").exists()
+    for spec in specs:  # nothing was trained: no lock, checkpoint or log appeared
+        assert sorted(p.name for p in Path(spec.run_dir(str(tmp_path / "runs"))).iterdir()) in (
+            ["DONE", "eval.csv"], ["eval.csv"])
