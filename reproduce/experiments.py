@@ -98,6 +98,10 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
     ExperimentSpec("precision", "harness (docs/moser.md, Speed)",
                    "MOSER on walker_walk in the default precision (bf16 where native) and in fp32: the curves should overlap",
                    cells=(Cell(("moser",), ("walker_walk",), (DEFAULT, ("fp32", ("precision=fp32",)))),)),
+    ExperimentSpec("fixed_camera", "harness (docs/baselines.md)",
+                   "MOSER beside DreamerV2 and DrQ on walker_walk's default camera (MJCF camera 0), same budget and "
+                   "evaluation episodes: the paper's main claim at the profile's scale",
+                   cells=(Cell(("moser", "dreamerv2", "drq"), ("walker_walk",)),)),
     ExperimentSpec("camera_variants", "harness (docs/viewpoints.md)",
                    "MOSER on walker_walk as the release has it; with a distance floor d >= 1 and a per-axis "
                    "sensory scale (0.25, 4.5, 4.5); with r^s centred by a running mean before the sensory SAC stores it",

@@ -34,6 +34,7 @@ DRAWERS: dict[str, str] = {
     "intrinsic": "reproduce.figures.curves:intrinsic",
     "precision": "reproduce.figures.curves:comparison",
     "camera_variants": "reproduce.figures.curves:comparison",
+    "fixed_camera": "reproduce.figures.curves:comparison",
 }
 """Experiment -> 'module:function(frame, out_dir, Options) -> list[Path]' drawing it."""
 

@@ -43,6 +43,9 @@ PAPER = {
     "intrinsic": "Appendix E.4: the AMIM, NFP and FRM rewards over training.",
     "precision": "No counterpart: the paper does not say which arithmetic it trained in. The harness's check that "
                  "bf16 learns as fp32 does (docs/moser.md, Speed).",
+    "fixed_camera": "No counterpart on Walker Walk: Fig. 7 compares DreamerV2 and DrQ on the default and on MOSER's "
+                    "camera for Quadruped Run only. Table 1's claim that MOSER beats fixed cameras, at the harness's "
+                    "scale (docs/baselines.md).",
     "camera_variants": "No counterpart: \u00a75.4 reports that MOSER places the camera closer for cheetah, walker and "
                     "reacher than for quadruped. The harness's check of the release's sensory setup against a distance "
                     "floor with a per-axis scale, and against r^s centred by a running mean (docs/viewpoints.md).",

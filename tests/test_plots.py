@@ -158,7 +158,8 @@ def test_table2_from_fig5a(tmp_path):
 
 
 # ----- rliable aggregates -----------------------------------------------------------------------
-@pytest.mark.parametrize("name, variant_label", [("precision", "MOSER (fp32)"), ("camera_variants", "MOSER (dmin1-scale)")])
+@pytest.mark.parametrize("name, variant_label", [("precision", "MOSER (fp32)"), ("camera_variants", "MOSER (dmin1-scale)"),
+                                                    ("fixed_camera", "DreamerV2")])
 def test_harness_comparison_final_returns(tmp_path, name, variant_label):
     paths = plots.draw(name, plots.load_frame(name, RESULTS), tmp_path, Options(quiet=True))
     assert (tmp_path / f"{name}.png").exists() and len(paths) == 4

@@ -14,7 +14,7 @@ from reproduce.figures.common import Options
 
 RESULTS = Path(__file__).parent / "fixtures" / "results"
 FIGURES = ["fig3", "fig4", "fig5a", "fig5b", "fig6", "fig6_training", "fig7", "alpha", "intrinsic", "precision",
-           "camera_variants"]
+           "camera_variants", "fixed_camera"]
 
 
 @pytest.fixture(scope="module")

@@ -116,7 +116,7 @@ def intrinsic(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list
 
 
 def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
-    """The harness's own comparisons (precision, camera_variants): return vs env steps per task, one
+    """The harness's own comparisons (precision, camera_variants, fixed_camera): return vs env steps per task, one
     line per (method, variant), and <name>.md / .csv with each label's final return per task
     (mean ± std over seeds, and every seed's)."""
     name = str(frame["experiment"].iloc[0])
