@@ -212,10 +212,9 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
 
 
 def test_collect_only_draws_unfinished_runs_and_trains_nothing(tmp_path: Path, capsys):
+    from moser.trainer import EVAL_COLUMNS as header
     from reproduce.experiments import plan
 
-    header = ["step", "return", "return_std", "return_min", "return_max", "episodes", "camera_d", "camera_az",
-              "camera_el", "final_camera_d", "final_camera_az", "final_camera_el", "wall_s"]
     specs = plan("precision", "smoke", None, None, None)
     finished = specs[0].run_dir(str(tmp_path / "runs"))
     for i, spec in enumerate(specs):  # the first finished, the others stopped midway

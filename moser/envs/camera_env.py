@@ -154,7 +154,6 @@ class CameraEnv(gym.Env):
             return ("free", np.asarray(check_pose(view, self.task.bounds, "view pose")))
         return ("mjcf", self._camera_id(view))
 
-    # ---- gymnasium API ---------------------------------------------------------------------
     @property
     def view_label(self) -> str:
         """The fixed views in words, for logs: "mjcf camera 0", "mjcf camera 0 + mjcf camera 1", a pose;
@@ -164,6 +163,7 @@ class CameraEnv(gym.Env):
         return " + ".join(f"mjcf camera {v}" if kind == "mjcf" else "({:.2f}, {:.1f}, {:.1f})".format(*v)
                           for kind, v in self._views)
 
+    # ---- gymnasium API ---------------------------------------------------------------------
     @property
     def sensor_due(self) -> bool:
         """True when the NEXT step() applies the sensory part of the action (t % k == 0)."""
