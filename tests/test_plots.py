@@ -225,6 +225,24 @@ def test_curve_band_is_min_max_over_seeds():
     plt.close(fig)
 
 
+def test_curve_is_dashed_where_only_some_seeds_have_values():
+    """An unfinished seed: the solid mean stops at the last step every run has; a dashed line goes on."""
+    from reproduce.figures.common import plt
+    from reproduce.figures.curves import draw_curves
+
+    rows = [{"experiment": "x", "method": "moser", "label": "MOSER", "variant": "", "task": "walker_walk",
+             "profile": "small", "seed": seed, "step": step, "return": ret}
+            for seed, curve in ((0, [10, 20, 30, 40]), (1, [30, 60])) for step, ret in zip((0, 10, 20, 30), curve)]
+    fig, ax = plt.subplots()
+    draw_curves(ax, pd.DataFrame(rows), "return")
+    solid, dashed = ax.lines
+    assert list(solid.get_xdata()) == [0, 10] and list(solid.get_ydata()) == pytest.approx([20, 40])
+    assert solid.get_linestyle() == "-" and solid.get_label() == "MOSER (n=2; dashed: fewer)"
+    assert dashed.get_linestyle() == "--" and list(dashed.get_ydata()) == pytest.approx([20, 40, 30, 40])
+    assert dashed.get_label() == "_nolegend_" and dashed.get_color() == solid.get_color()
+    plt.close(fig)
+
+
 # ----- errors -----------------------------------------------------------------------------------
 def test_clear_errors(tmp_path, capsys):
     assert plots.main(["fig99"]) == 2

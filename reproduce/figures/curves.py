@@ -32,7 +32,9 @@ def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: 
     """Draw `y` against env steps on `ax`, one line per value of column `by`.
 
     Each run is first averaged within a step (or step bin), then the line is the mean over
-    runs (seeds) and the band spans their min and max. The legend label says n (runs).
+    runs (seeds) and the band spans their min and max. The legend label says n (runs). The line is
+    solid where every run has a value and dashed where only some do (unfinished runs collected
+    with --collect-only), so a mean of fewer seeds never passes for the mean of all.
     """
     data = frame.dropna(subset=[y])
     if title:
@@ -47,11 +49,19 @@ def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: 
         if part.empty:
             continue
         per_run = part.groupby([*RUN_KEYS, "x"])[y].mean().reset_index()
-        stats = per_run.groupby("x")[y].agg(["mean", "min", "max"])
+        stats = per_run.groupby("x")[y].agg(["mean", "min", "max", "count"])
         n = per_run.groupby(RUN_KEYS).ngroups
         colour = (colours or {}).get(key)
-        line, = ax.plot(stats.index, stats["mean"], color=colour, lw=1.6, label=f"{key} (n={n})",
-                        marker="o" if len(stats) < 4 else None, ms=3)
+        full = stats[stats["count"] == n]
+        partial = len(full) < len(stats)
+        label = f"{key} (n={n}; dashed: fewer)" if partial else f"{key} (n={n})"
+        marker = "o" if len(stats) < 4 else None
+        if len(full):
+            line, = ax.plot(full.index, full["mean"], color=colour, lw=1.6, label=label, marker=marker, ms=3)
+            colour, label = line.get_color(), "_nolegend_"
+        if partial:
+            line, = ax.plot(stats.index, stats["mean"], color=colour, lw=1.2, ls="--", label=label,
+                            marker=marker, ms=3)
         ax.fill_between(stats.index, stats["min"], stats["max"], color=line.get_color(), alpha=0.2, lw=0)
     ax.xaxis.set_major_formatter(STEPS)
     ax.set_xlabel("environment steps")
