@@ -170,6 +170,12 @@ def test_harness_comparison_final_returns(tmp_path, name, variant_label):
     assert tidy.loc[variant_label, "final_mean"] == pytest.approx(120) and tidy.loc[variant_label, "seeds"] == 2
     assert tidy.loc[variant_label, "per_seed"] == "0:110.0 1:130.0"
     assert "| MOSER | Walker Walk | 110 ± 14 | 2 |" in (tmp_path / f"{name}.md").read_text()
+    # An unfinished seed (collected with --collect-only): its final value says where it stopped.
+    frame = plots.load_frame(name, RESULTS)
+    short = (frame["label"] == variant_label) & (frame["seed"] == 1) & (frame["step"] == frame["step"].max())
+    plots.draw(name, frame[~short], tmp_path, Options(quiet=True))
+    per_seed = pd.read_csv(tmp_path / f"{name}.csv").set_index("label").loc[variant_label, "per_seed"]
+    assert per_seed.startswith("0:110.0 1:") and per_seed.endswith("@" + f"{int(frame['step'][frame['step'] < frame['step'].max()].max()):,}")
 
 
 def test_rliable_ci_reproducible_and_brackets_the_point():

@@ -134,9 +134,15 @@ def figure_legend(fig, axes, ncol: int = 4) -> None:
     for ax in np.ravel(axes):
         for h, lab in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(lab, h)
-    if handles:
-        fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=min(ncol, len(handles)),
-                   fontsize=8, frameon=False)
+    if not handles:
+        return
+    renderer = fig.canvas.get_renderer()
+    for columns in range(min(ncol, len(handles)), 0, -1):  # as many columns as fit the figure's width
+        legend = fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=columns,
+                            fontsize=8, frameon=False)
+        if columns == 1 or legend.get_window_extent(renderer).width <= 0.98 * fig.bbox.width:
+            return
+        legend.remove()
 
 
 def suptitle(fig, text: str, size: float = 10) -> None:
@@ -148,6 +154,10 @@ def suptitle(fig, text: str, size: float = 10) -> None:
 def save(fig, out: Path, name: str, bottom: float = 0.0) -> list[Path]:
     """Write `fig` to <out>/<name>.png and .pdf, close it, and return both paths."""
     out.mkdir(parents=True, exist_ok=True)
+    if fig.legends:  # keep the panels clear of a figure legend of several rows
+        renderer = fig.canvas.get_renderer()
+        legend_height = max(leg.get_window_extent(renderer).height for leg in fig.legends) / fig.bbox.height
+        bottom = max(bottom, legend_height + 0.02)
     fig.tight_layout(rect=(0, bottom, 1, 1))
     paths = [out / f"{name}.png", out / f"{name}.pdf"]
     fig.savefig(paths[0], dpi=110)

@@ -141,11 +141,14 @@ def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> lis
     paths = save(fig, out, name, bottom=0.15)
     finals = final_rows(frame)
     rows = []
+    last = int(finals["step"].max())
     for (label, task), part in finals.groupby(["label", "task"], sort=False):
         mean, std, n = mean_std(part["return"])
+        # A seed that stopped short of the others (an unfinished run) says where it stopped.
         rows.append({"label": label, "task": task, "final_mean": mean, "final_std": std, "seeds": n,
                      "final_step": int(part["step"].max()),
-                     "per_seed": " ".join(f"{int(s)}:{r:.1f}" for s, r in zip(part["seed"], part["return"]))})
+                     "per_seed": " ".join(f"{int(s)}:{r:.1f}" + ("" if t == last else f"@{int(t):,}")
+                                          for s, r, t in zip(part["seed"], part["return"], part["step"]))})
     tidy = pd.DataFrame(rows)
     shown = pd.DataFrame({"method": tidy["label"], "task": tidy["task"].map(task_title),
                           "final return": [fmt(m, s) for m, s in zip(tidy["final_mean"], tidy["final_std"])],
