@@ -172,10 +172,12 @@ def test_harness_comparison_final_returns(tmp_path, name, variant_label):
     assert "| MOSER | Walker Walk | 110 ± 14 | 2 |" in (tmp_path / f"{name}.md").read_text()
     # An unfinished seed (collected with --collect-only): its final value says where it stopped.
     frame = plots.load_frame(name, RESULTS)
-    short = (frame["label"] == variant_label) & (frame["seed"] == 1) & (frame["step"] == frame["step"].max())
+    last = frame["step"].max()
+    stopped_at = int(frame.loc[frame["step"] < last, "step"].max())  # the evaluation before the last
+    short = (frame["label"] == variant_label) & (frame["seed"] == 1) & (frame["step"] == last)
     plots.draw(name, frame[~short], tmp_path, Options(quiet=True))
     per_seed = pd.read_csv(tmp_path / f"{name}.csv").set_index("label").loc[variant_label, "per_seed"]
-    assert per_seed.startswith("0:110.0 1:") and per_seed.endswith("@" + f"{int(frame['step'][frame['step'] < frame['step'].max()].max()):,}")
+    assert per_seed.startswith("0:110.0 1:") and per_seed.endswith(f"@{stopped_at:,}")
 
 
 def test_rliable_ci_reproducible_and_brackets_the_point():

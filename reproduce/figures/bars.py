@@ -68,7 +68,7 @@ def _bar_figure(series: list[Series], categories: list[str], note: str, name: st
     grouped_bars(ax, [task_title(c) for c in categories], series, paper_label="paper (appendix Table 2)")
     figure_legend(fig, [ax], ncol=6)
     suptitle(fig, f"{title} (ours, {note}): {ERRORBARS}")
-    return save(fig, out, name, bottom=0.12)
+    return save(fig, out, name)
 
 
 def fig5a(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:

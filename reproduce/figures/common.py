@@ -151,13 +151,16 @@ def suptitle(fig, text: str, size: float = 10) -> None:
     fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=size)
 
 
-def save(fig, out: Path, name: str, bottom: float = 0.0) -> list[Path]:
-    """Write `fig` to <out>/<name>.png and .pdf, close it, and return both paths."""
+def save(fig, out: Path, name: str) -> list[Path]:
+    """Write `fig` to <out>/<name>.png and .pdf, close it, and return both paths.
+
+    The panels are laid out above the figure legend (figure_legend), however many rows it has.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    if fig.legends:  # keep the panels clear of a figure legend of several rows
+    bottom = 0.0
+    if fig.legends:
         renderer = fig.canvas.get_renderer()
-        legend_height = max(leg.get_window_extent(renderer).height for leg in fig.legends) / fig.bbox.height
-        bottom = max(bottom, legend_height + 0.02)
+        bottom = max(leg.get_window_extent(renderer).height for leg in fig.legends) / fig.bbox.height + 0.02
     fig.tight_layout(rect=(0, bottom, 1, 1))
     paths = [out / f"{name}.png", out / f"{name}.pdf"]
     fig.savefig(paths[0], dpi=110)

@@ -91,7 +91,7 @@ def fig3(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path
     axes[0][0].set_ylabel("episode return")
     figure_legend(fig, axes)
     suptitle(fig, f"Fig. 3 (ours, {profile_note(frame)}): {BAND}")
-    return save(fig, out, "fig3", bottom=0.12)
+    return save(fig, out, "fig3")
 
 
 def _over_training(frame: pd.DataFrame, out: Path, name: str, columns: dict[str, str], what: str) -> list[Path]:
@@ -110,7 +110,7 @@ def _over_training(frame: pd.DataFrame, out: Path, name: str, columns: dict[str,
     figure_legend(fig, axes)
     suptitle(fig, f"{what} (ours, {profile_note(frame)}; train.csv, one point per episode, "
              f"binned when dense): {BAND}")
-    return save(fig, out, name, bottom=0.1 if len(columns) == 1 else 0.05)
+    return save(fig, out, name)
 
 
 def alpha(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
@@ -138,7 +138,7 @@ def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> lis
     axes[0][0].set_ylabel("episode return")
     figure_legend(fig, axes)
     suptitle(fig, f"{name} (ours, {profile_note(frame)}): {BAND}")
-    paths = save(fig, out, name, bottom=0.15)
+    paths = save(fig, out, name)
     finals = final_rows(frame)
     rows = []
     last = int(finals["step"].max())
