@@ -151,8 +151,8 @@ def suptitle(fig, text: str, size: float = 10) -> None:
     fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=size)
 
 
-def save(fig, out: Path, name: str) -> list[Path]:
-    """Write `fig` to <out>/<name>.png and .pdf, close it, and return both paths.
+def save(fig, out: Path, name: str, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
+    """Write `fig` to <out>/<name>.png and .pdf (or the given `formats`), close it, and return the paths.
 
     The panels are laid out above the figure legend (figure_legend), however many rows it has.
     """
@@ -162,9 +162,9 @@ def save(fig, out: Path, name: str) -> list[Path]:
         renderer = fig.canvas.get_renderer()
         bottom = max(leg.get_window_extent(renderer).height for leg in fig.legends) / fig.bbox.height + 0.02
     fig.tight_layout(rect=(0, bottom, 1, 1))
-    paths = [out / f"{name}.png", out / f"{name}.pdf"]
-    fig.savefig(paths[0], dpi=110)
-    fig.savefig(paths[1])
+    paths = [out / f"{name}.{fmt}" for fmt in formats]
+    for path in paths:
+        fig.savefig(path, dpi=110)
     plt.close(fig)
     return paths
 

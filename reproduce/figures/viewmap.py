@@ -3,7 +3,6 @@ the run's evaluation camera path drawn on top. Reads only the viewmap CSV (no to
 from __future__ import annotations
 
 import os
-import textwrap
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -15,6 +14,8 @@ import matplotlib.patheffects as pe  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from reproduce.figures.common import figure_legend, save, suptitle  # noqa: E402
 
 AXES = {"d_el": ("d", "distance"), "az_el": ("az", "azimuth (deg)")}
 POSE_INDEX = {"d": 0, "az": 1, "el": 2}
@@ -92,21 +93,15 @@ def plot_grid(frame: pd.DataFrame, grid: str, meta: dict, camera_pose: np.ndarra
         ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
         ax.set_yticks(range(len(els)), [f"{e:g}" for e in els])
         ax.tick_params(labelsize=8)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    if handles:
-        fig.legend(handles, labels, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    figure_legend(fig, axes, ncol=8)
     c = meta["centre_pose"]
     fixed = f"az = {c[1]:.1f} deg" if grid == "d_el" else f"d = {c[0]:.2f}"
     title = (f"{meta['run']} ({meta['task']}, eval step {meta['eval_step']:,}): {grid.replace('_', ' x ')} at {fixed} "
              f"({meta['centre']} of the eval camera); means over {meta['frames']} frames; decoder condition: "
              f"{meta['condition_used']}. Path projected on this plane; cells evenly spaced, the path interpolated "
              f"between grid values.")
-    fig.suptitle("\n".join(textwrap.wrap(title, int(fig.get_figwidth() * 15))), fontsize=9)
-    fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 0.92))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    suptitle(fig, title, size=9)
+    return save(fig, out.parent, out.stem, formats=("png",))[0]
 
 
 def plot_viewmap(csv_path: str | Path, meta: dict, camera_pose: np.ndarray | None, out_dir: str | Path) -> list[Path]:
