@@ -188,7 +188,8 @@ class RunConfig:
     """Camera leaving the box: 'reset' (the release: back to the start pose, sensory episode ends)
     or 'clip'."""
     render_quality: str = "paper"
-    """'paper' (default scene) or 'fast' (no shadows or reflections)."""
+    """'paper' (default scene, the release's frames), 'paper-1k' (the same with a 1024^2 shadow
+    map: near-identical 64x64 frames, faster on a software GL) or 'fast' (no shadows or reflections)."""
     checkpoint_every_env_steps: int = 50_000
     """Checkpoints are also written after every evaluation and at the end."""
     save_video: bool = False
@@ -403,12 +404,14 @@ def resolve_camera(cfg: Any) -> Any:
 
 def validate(cfg: RunConfig) -> None:
     """Raise ConfigError for values that cannot work (for any method's config)."""
+    from moser.envs.camera import RENDER_QUALITIES
+
     choices = {
         ("model", "condition"): ("action", "pose", "none"),
         ("intrinsic", "amim_form"): ("posterior_entropy", "info_gain"),
         ("intrinsic", "source"): ("intrinsic", "env"),
         ("", "out_of_bounds"): ("reset", "clip"),
-        ("", "render_quality"): ("paper", "fast"),
+        ("", "render_quality"): RENDER_QUALITIES,
         ("", "device"): ("auto", "cpu", "cuda"),
         ("", "precision"): PRECISIONS,
     }

@@ -14,6 +14,9 @@ Only step() is timed (resets happen outside the timed blocks). Wall time and pro
 decomposed: the layer's own cost (env.step with the render stubbed, minus raw physics) over the
 floor (raw physics + render-only), each the fastest of several repeats. Other load only adds
 time, so this is the steadiest number on a shared machine; the target is judged on it.
+fidelity (qualities other than "paper"): the same seed and random actions (motor and sensory) run
+through a "paper" env and the quality's env side by side, and their frames are compared value by
+value (mean |difference| in 0-255 levels, the share of values off by more than 8, the largest).
 
     .venv/bin/python scripts/bench_env.py                      # all tasks, both qualities
     .venv/bin/python scripts/bench_env.py --tasks cheetah_run --quality fast --rounds 5
@@ -48,7 +51,13 @@ class Floor:
         self.data.qpos[:] = env.physics.data.ptr.qpos
         mujoco.mj_forward(self.model, self.data)
         self.n = env.task.action_repeat * env.n_substeps
+        from moser.envs.camera import PAPER_1K_SHADOW
+
+        asked_shadow = self.model.vis.quality.shadowsize
+        if quality == "paper-1k":
+            self.model.vis.quality.shadowsize = min(asked_shadow, PAPER_1K_SHADOW)
         self.renderer = mujoco.Renderer(self.model, env.image_size, env.image_size)
+        self.model.vis.quality.shadowsize = asked_shadow
         if quality == "fast":
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
@@ -180,12 +189,34 @@ def decomposed(task: str, quality: str, seed: int = 0, n: int = 20) -> dict:
             "decomposed_overhead_pct": 100.0 * layer_ms / (render_ms + physics_ms)}
 
 
+def fidelity(task: str, quality: str, steps: int = 100, seed: int = 0) -> dict:
+    """How far `quality`'s frames are from "paper"'s: same seed, same random actions, both envs."""
+    from moser.envs import make_env
+
+    envs = [make_env(task, "active", seed=seed, render_quality=q) for q in ("paper", quality)]
+    rng = np.random.default_rng(seed)
+    diffs = []
+    try:
+        frames = [env.reset(seed=seed)[0]["pixels"] for env in envs]
+        for _ in range(steps):
+            diffs.append(np.abs(frames[0].astype(np.int16) - frames[1]))
+            action = rng.uniform(-1, 1, envs[0].action_space.shape).astype(np.float32)
+            frames = [env.step(action)[0]["pixels"] for env in envs]
+    finally:
+        for env in envs:
+            env.close()
+    d = np.stack(diffs)
+    return {"vs_paper_mean_abs_levels": float(d.mean()), "vs_paper_share_off_by_8": float((d > 8).mean()),
+            "vs_paper_max_levels": int(d.max()), "vs_paper_frames": len(diffs)}
+
+
 def main(argv=None) -> int:
     from moser.envs import TASKS
+    from moser.envs.camera import RENDER_QUALITIES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     p.add_argument("--tasks", nargs="*", default=list(TASKS))
-    p.add_argument("--quality", nargs="*", default=["paper", "fast"], choices=["paper", "fast"])
+    p.add_argument("--quality", nargs="*", default=list(RENDER_QUALITIES), choices=RENDER_QUALITIES)
     p.add_argument("--rounds", type=int, default=20)
     p.add_argument("--steps", type=int, default=10, help="agent steps per timed block")
     p.add_argument("--out", default="results/bench/env.json")
@@ -193,16 +224,20 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     rows = []
-    head = f"{'task':<24} {'quality':<7} {'env ms':>7} {'floor ms':>8} {'env st/s':>8} {'floor st/s':>10} {'overhead':>9} {'cpu ovh':>8} {'layer ms':>8} {'decomp':>7}  wall range"
+    head = f"{'task':<24} {'quality':<8} {'env ms':>7} {'floor ms':>8} {'env st/s':>8} {'floor st/s':>10} {'overhead':>9} {'cpu ovh':>8} {'layer ms':>8} {'decomp':>7}  wall range"
     print(head)
     print("-" * len(head))
     for task in args.tasks:
         for q in args.quality:
             row = bench_one(task, q, args.rounds, args.steps)
+            if q != "paper":
+                row.update(fidelity(task, q))
             rows.append(row)
             lo, hi = row["overhead_pct_min_max"]
-            print(f"{task:<24} {q:<7} {row['env_ms']:7.2f} {row['floor_ms']:8.2f} {row['env_steps_per_s']:8.1f} "
-                  f"{row['floor_steps_per_s']:10.1f} {row['overhead_pct']:8.1f}% {row['cpu_overhead_pct']:7.1f}% {row['layer_ms']:8.3f} {row['decomposed_overhead_pct']:6.1f}%  [{lo:.1f}, {hi:.1f}]", flush=True)
+            print(f"{task:<24} {q:<8} {row['env_ms']:7.2f} {row['floor_ms']:8.2f} {row['env_steps_per_s']:8.1f} "
+                  f"{row['floor_steps_per_s']:10.1f} {row['overhead_pct']:8.1f}% {row['cpu_overhead_pct']:7.1f}% {row['layer_ms']:8.3f} {row['decomposed_overhead_pct']:6.1f}%  [{lo:.1f}, {hi:.1f}]"
+                  + (f"  vs paper: mean |diff| {row['vs_paper_mean_abs_levels']:.3f}, off by >8 "
+                     f"{100 * row['vs_paper_share_off_by_8']:.3f}%" if q != "paper" else ""), flush=True)
     worst = max(r["overhead_pct"] for r in rows)
     worst_cpu = max(r["cpu_overhead_pct"] for r in rows)
     worst_dec = max(r["decomposed_overhead_pct"] for r in rows)

@@ -7,9 +7,11 @@ forward + backward + step; imagination + actor backward + step; critic backward 
 forward is shared with the actor's loss and counted in the imagination), the speed-up ratios,
 and the release's reference times. Optionally
 the agent's collection speed (env step + latent filter + motor and sensory policies) at the
-preset's render quality. Saves results/bench/moser.json.
+preset's render quality, and for a "paper" preset also at "paper-1k" (the same scene through a
+1024^2 shadow map). Saves results/bench/moser.json.
 
     python scripts/bench_moser.py --presets paper small --threads 2 [--updates 3] [--collect-steps 200]
+    python scripts/bench_moser.py --presets paper --updates 0 --out results/bench/moser_collection.json  # collection only
 
 The machine is shared and noisy: compare the ratios measured in one run, not absolute times
 across runs; the load average at start and end is saved with the results. With 2 threads on a
@@ -104,20 +106,22 @@ def time_parts(agents: dict, updates: int) -> dict[str, dict[str, float]]:
     return {name: {part: statistics.median(r[part] for r in rs) for part in PARTS} for name, rs in runs.items()}
 
 
-def collection(preset: str, steps: int, task: str = "walker_walk") -> dict:
-    """ms per agent step of env.step + acting + observing (both policies), at the preset's render quality."""
+def collection(preset: str, steps: int, task: str = "walker_walk", quality: str | None = None) -> dict:
+    """ms per agent step of env.step + acting + observing (both policies), at `quality` (default:
+    the preset's render quality)."""
     from moser.agent import MoserAgent
     from moser.config import make_config
     from moser.envs import make_env
 
     cfg = make_config(preset, task=task)
-    env = make_env(task, "active", seed=0, render_quality=cfg.render_quality)
+    quality = quality or cfg.render_quality
+    env = make_env(task, "active", seed=0, render_quality=quality)
     agent = MoserAgent(cfg, env.motor_dim, tuple(env.observation_space["pixels"].shape), 4 * steps + 100,
                        torch.device("cpu"), np.random.default_rng(0))
     per_step = collect(env, agent, steps, warmup=20)
     repeat = env.task.action_repeat
     env.close()
-    return {"render_quality": cfg.render_quality, "collect_ms_per_agent_step": 1000 * per_step,
+    return {"render_quality": quality, "collect_ms_per_agent_step": 1000 * per_step,
             "collect_env_steps_per_s": repeat / per_step, "action_repeat": repeat}
 
 
@@ -152,7 +156,7 @@ def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: s
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--presets", nargs="+", default=["paper", "small"])
     p.add_argument("--precisions", nargs="+", default=["fp32", "bf16"], choices=["fp32", "bf16", "auto"])
-    p.add_argument("--updates", type=int, default=3, help="timed updates per precision (after one warm-up)")
+    p.add_argument("--updates", type=int, default=3, help="timed updates per precision (after one warm-up; 0: collection only)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (0: torch's default)")
     p.add_argument("--collect-steps", type=int, default=200, help="agent steps of collection per preset (0: skip)")
     p.add_argument("--out", default=default_out)
@@ -172,10 +176,19 @@ def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: s
     print(f"[bench] {meta['device']} {meta['cuda_device'] or ''} threads {meta['threads']} load {meta['load_average_at_start']}", flush=True)
     rows = []
     for preset in args.presets:
-        row = bench_preset(preset, args.updates, device, tuple(args.precisions))
+        row = bench_preset(preset, args.updates, device, tuple(args.precisions)) if args.updates else {"preset": preset}
         if args.collect_steps and device.type == "cpu":
             row["collection"] = collection(preset, args.collect_steps)
+            if row["collection"]["render_quality"] == "paper":
+                row["collection_paper_1k"] = collection(preset, args.collect_steps, quality="paper-1k")
         rows.append(row)
+        for key in ("collection", "collection_paper_1k"):
+            if key in row:
+                c = row[key]
+                print(f"{preset:>6} collection ({c['render_quality']} render): {c['collect_ms_per_agent_step']:.1f} ms per "
+                      f"agent step, {c['collect_env_steps_per_s']:.0f} env steps/s", flush=True)
+        if not args.updates:
+            continue
         med = row["update_s_median"]
         line = " | ".join(f"{k} {v:.3f} s (cpu {row['update_cpu_s_median'][k]:.3f} s)" for k, v in med.items())
         parts = " ; ".join(f"{k}: " + ", ".join(f"{part} {s:.2f}" for part, s in v.items())
@@ -183,10 +196,6 @@ def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: s
         print(f"{preset:>6} ({row['batch']}x{row['seq_len']}): {line}"
               + (f" | bf16 speed-up x{row['speedup_bf16_vs_fp32']:.2f}" if "speedup_bf16_vs_fp32" in row else ""), flush=True)
         print(f"        parts (median s): {parts}", flush=True)
-        if "collection" in row:
-            c = row["collection"]
-            print(f"        collection ({c['render_quality']} render): {c['collect_ms_per_agent_step']:.1f} ms per agent step, "
-                  f"{c['collect_env_steps_per_s']:.0f} env steps/s", flush=True)
     meta["load_average_at_end"] = os.getloadavg()
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from moser.envs import make_env
+from moser.envs.camera import RENDER_QUALITIES
 from moser.rundir import atomic_write_csv
 from moser.mine import MineConfig, estimate_mi
 
@@ -67,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=1500, help="MINE steps")
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--lr", type=float, default=3e-4)
-    p.add_argument("--render-quality", default="paper", choices=("paper", "fast"))
+    p.add_argument("--render-quality", default="paper", choices=RENDER_QUALITIES)
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default="results")
     a = p.parse_args(argv)

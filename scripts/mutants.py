@@ -57,6 +57,7 @@ TR = "tests/test_moser_train.py"
 PL = "tests/test_plots.py"
 PR = "tests/test_precision.py::test_drq_sac_bf16_matches_fp32"
 VM = "tests/test_viewmap.py::test_sensory_replay_reward_structure_by_hand tests/test_viewmap.py::test_rank_agreement_with_mine_by_hand"
+P1K = "tests/test_envs.py::test_paper_1k_is_the_paper_scene_with_a_smaller_shadow_map"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
 
 MUTANTS: list[M] = [
@@ -138,6 +139,9 @@ MUTANTS: list[M] = [
     M("rank_reversed", "reproduce/viewmap.py", "rho[t] = float(\"nan\") if constant else float(spearmanr(values, mine).statistic)", "rho[t] = float(\"nan\") if constant else -float(spearmanr(values, mine).statistic)", VM, "viewmap's rank agreement with MINE reversed"),
     M("sac_bf16_outputs", "moser/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
     M("sac_bf16_ignored", "moser/sac.py", "q_heads\n        self.autocast_dtype = autocast_dtype\n", "q_heads\n        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
+    # --- rendering (envs/camera.py)
+    M("paper1k_not_applied", "moser/envs/camera.py", "model.vis.quality.shadowsize = min(asked_shadow, PAPER_1K_SHADOW)", "pass", P1K, "'paper-1k' renders the full shadow map"),
+    M("paper1k_model_changed", "moser/envs/camera.py", "            model.vis.quality.shadowsize = asked_shadow  #", "            pass  #", P1K, "'paper-1k' shrinks the shadow map of every later renderer of the model"),
     M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 

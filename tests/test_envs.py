@@ -388,6 +388,25 @@ def test_paper_quality_matches_dm_control_movable_camera():
             env.physics._free_rendering_contexts()  # noqa: SLF001 - its GL context too
 
 
+def test_paper_1k_is_the_paper_scene_with_a_smaller_shadow_map():
+    """'paper-1k' renders the paper scene through a 1024^2 shadow map (walker asks for 2048^2)
+    without changing the model, and its frames stay within a fraction of a level of 'paper'."""
+    with env_of("walker_walk", render_quality="paper") as paper, env_of("walker_walk", render_quality="paper-1k") as lite:
+        assert paper._renderer._renderer._mjr_context.shadowSize == 2048  # noqa: SLF001
+        assert lite._renderer._renderer._mjr_context.shadowSize == 1024  # noqa: SLF001
+        assert lite._model.vis.quality.shadowsize == 2048  # noqa: SLF001 - the model keeps its own
+        extra = lite.render_view(pose=(4, 90, -30))  # a second renderer of the same quality
+        assert lite._renderer._renderer._mjr_context.shadowSize == 1024  # noqa: SLF001
+        assert extra.shape == (3, 64, 64)
+        frames = [paper.reset(seed=0)[0]["pixels"]], [lite.reset(seed=0)[0]["pixels"]]
+        for action in np.random.default_rng(0).uniform(-1, 1, (20,) + paper.action_space.shape).astype(np.float32):
+            frames[0].append(paper.step(action)[0]["pixels"])
+            frames[1].append(lite.step(action)[0]["pixels"])
+    diff = np.abs(np.stack(frames[0]).astype(np.int16) - np.stack(frames[1]))
+    assert diff.mean() < 0.1  # measured 0.005 levels on walker (scripts/bench_env.py)
+    assert (diff > 8).mean() < 0.005
+
+
 def test_mujoco_imported_first_still_renders_headless():
     """MuJoCo picks its GL backend at import; moser.envs falls back to EGL if it was too late."""
     import os

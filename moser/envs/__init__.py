@@ -36,7 +36,8 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
     variant: "active" (motor + 3-d sensory action), "fixed" (one view: camera_pose=(d, az, el),
         camera=MJCF id/name, or the task's fixed_camera), "multiview" (the task's two views
         stacked on the channel axis: pixels (6, H, W)).
-    render_quality: "paper" (default scene) or "fast" (shadows and reflections off).
+    render_quality: "paper" (default scene), "paper-1k" (the same with a 1024^2 shadow map) or
+        "fast" (shadows and reflections off).
     sensor_every, sensor_scale, bounds: override the registry's k, scale and camera bounds; the
         scale is one number (all axes) or three (distance units, degrees, degrees).
     d_min: a distance floor for the active camera (below it the camera is out of bounds); it must

@@ -16,7 +16,9 @@ import numpy as np
 from moser.envs.tasks import Bounds, Pose, check_pose, check_scale
 
 OUT_OF_BOUNDS_MODES = ("reset", "clip")
-RENDER_QUALITIES = ("paper", "fast")
+RENDER_QUALITIES = ("paper", "paper-1k", "fast")
+PAPER_1K_SHADOW = 1024
+"""Shadow-map side (texels) of "paper-1k"; the DMC models ask for 2048, Jaco for 4096."""
 
 
 def camera_basis(azimuth: float, elevation: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -115,7 +117,10 @@ class FrameRenderer:
     """One mujoco.Renderer + one free MjvCamera, built once and reused for every frame.
 
     quality "paper": the model's default scene (shadows, reflections, skybox), the look of the
-    release's MovableCamera frames (bit-identical); "fast": shadows and reflections off.
+    release's MovableCamera frames (bit-identical); "paper-1k": the same scene with a shadow map
+    of 1024^2 texels (a 64x64 frame cannot show the 2048^2 or 4096^2 map the models ask for, and
+    on a software GL the shadow pass is most of a frame's cost; scripts/bench_env.py --fidelity
+    measures how far its frames are from "paper"); "fast": shadows and reflections off.
     """
 
     def __init__(self, model, size: int = 64, quality: str = "paper"):
@@ -133,6 +138,9 @@ class FrameRenderer:
         self.size = int(size)
         self.quality = quality
         _use_egl_if_asked(mujoco)
+        asked_shadow = model.vis.quality.shadowsize
+        if quality == "paper-1k":  # read once, when the GL context is made
+            model.vis.quality.shadowsize = min(asked_shadow, PAPER_1K_SHADOW)
         try:
             self._renderer = mujoco.Renderer(model, self.size, self.size)
         except Exception as err:  # noqa: BLE001 - add the usual cause to MuJoCo's terse GL errors
@@ -144,6 +152,8 @@ class FrameRenderer:
                 "in the environment, or import moser.envs before mujoco/dm_control "
                 f"(MUJOCO_GL here: {os.environ.get('MUJOCO_GL')!r}; a value set after mujoco was "
                 "imported has no effect)") from err
+        finally:
+            model.vis.quality.shadowsize = asked_shadow  # other renderers of this model keep the model's
         if quality == "fast":
             flags = self._renderer.scene.flags
             flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0

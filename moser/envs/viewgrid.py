@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from moser.envs.camera import RENDER_QUALITIES
+
 
 def grid_poses(start, bounds) -> list[tuple[str, tuple[float, float, float]]]:
     """Labelled poses for one task: the start pose, then one change of one coordinate each."""
@@ -81,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="reproduce views", description=__doc__.splitlines()[0])
     p.add_argument("--tasks", nargs="*", default=None, help=f"default: all of {', '.join(TASKS)}")
     p.add_argument("--size", type=int, default=64, help="frame size in pixels (the agent sees 64)")
-    p.add_argument("--quality", choices=("paper", "fast"), default="paper")
+    p.add_argument("--quality", choices=RENDER_QUALITIES, default="paper")
     p.add_argument("--settle", type=int, default=0, help="zero-action agent steps before rendering")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="paper_figures/views.png")
