@@ -51,13 +51,10 @@ class Floor:
         self.data.qpos[:] = env.physics.data.ptr.qpos
         mujoco.mj_forward(self.model, self.data)
         self.n = env.task.action_repeat * env.n_substeps
-        from moser.envs.camera import PAPER_1K_SHADOW
+        from moser.envs.camera import shadow_map_for
 
-        asked_shadow = self.model.vis.quality.shadowsize
-        if quality == "paper-1k":
-            self.model.vis.quality.shadowsize = min(asked_shadow, PAPER_1K_SHADOW)
-        self.renderer = mujoco.Renderer(self.model, env.image_size, env.image_size)
-        self.model.vis.quality.shadowsize = asked_shadow
+        with shadow_map_for(self.model, quality):
+            self.renderer = mujoco.Renderer(self.model, env.image_size, env.image_size)
         if quality == "fast":
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0

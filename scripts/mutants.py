@@ -140,8 +140,8 @@ MUTANTS: list[M] = [
     M("sac_bf16_outputs", "moser/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
     M("sac_bf16_ignored", "moser/sac.py", "q_heads\n        self.autocast_dtype = autocast_dtype\n", "q_heads\n        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
     # --- rendering (envs/camera.py)
-    M("paper1k_not_applied", "moser/envs/camera.py", "model.vis.quality.shadowsize = min(asked_shadow, PAPER_1K_SHADOW)", "pass", P1K, "'paper-1k' renders the full shadow map"),
-    M("paper1k_model_changed", "moser/envs/camera.py", "            model.vis.quality.shadowsize = asked_shadow  #", "            pass  #", P1K, "'paper-1k' shrinks the shadow map of every later renderer of the model"),
+    M("paper1k_not_applied", "moser/envs/camera.py", "model.vis.quality.shadowsize = min(asked, PAPER_1K_SHADOW)", "pass", P1K, "'paper-1k' renders the full shadow map"),
+    M("paper1k_model_changed", "moser/envs/camera.py", "        model.vis.quality.shadowsize = asked\n", "        pass\n", P1K, "'paper-1k' shrinks the shadow map of every later renderer of the model"),
     M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 

@@ -11,6 +11,8 @@ The pose logic (SensoryCamera, project) is pure numpy. FrameRenderer imports muj
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 
 from moser.envs.tasks import Bounds, Pose, check_pose, check_scale
@@ -113,14 +115,30 @@ def _use_egl_if_asked(mujoco) -> None:
         pass
 
 
+@contextmanager
+def shadow_map_for(model, quality: str):
+    """Around making a GL context (mujoco.Renderer): the shadow-map size `quality` renders with.
+
+    MuJoCo reads model.vis.quality.shadowsize once, when the context is made; the model gets its
+    own value back afterwards, so other renderers of the same model are not affected.
+    """
+    asked = model.vis.quality.shadowsize
+    if quality == "paper-1k":
+        model.vis.quality.shadowsize = min(asked, PAPER_1K_SHADOW)
+    try:
+        yield
+    finally:
+        model.vis.quality.shadowsize = asked
+
+
 class FrameRenderer:
     """One mujoco.Renderer + one free MjvCamera, built once and reused for every frame.
 
     quality "paper": the model's default scene (shadows, reflections, skybox), the look of the
     release's MovableCamera frames (bit-identical); "paper-1k": the same scene with a shadow map
     of 1024^2 texels (a 64x64 frame cannot show the 2048^2 or 4096^2 map the models ask for, and
-    on a software GL the shadow pass is most of a frame's cost; scripts/bench_env.py --fidelity
-    measures how far its frames are from "paper"); "fast": shadows and reflections off.
+    on a software GL the shadow pass is most of a frame's cost; scripts/bench_env.py measures how
+    far its frames are from "paper"'s); "fast": shadows and reflections off.
     """
 
     def __init__(self, model, size: int = 64, quality: str = "paper"):
@@ -138,11 +156,9 @@ class FrameRenderer:
         self.size = int(size)
         self.quality = quality
         _use_egl_if_asked(mujoco)
-        asked_shadow = model.vis.quality.shadowsize
-        if quality == "paper-1k":  # read once, when the GL context is made
-            model.vis.quality.shadowsize = min(asked_shadow, PAPER_1K_SHADOW)
         try:
-            self._renderer = mujoco.Renderer(model, self.size, self.size)
+            with shadow_map_for(model, quality):
+                self._renderer = mujoco.Renderer(model, self.size, self.size)
         except Exception as err:  # noqa: BLE001 - add the usual cause to MuJoCo's terse GL errors
             import os
 
@@ -152,8 +168,6 @@ class FrameRenderer:
                 "in the environment, or import moser.envs before mujoco/dm_control "
                 f"(MUJOCO_GL here: {os.environ.get('MUJOCO_GL')!r}; a value set after mujoco was "
                 "imported has no effect)") from err
-        finally:
-            model.vis.quality.shadowsize = asked_shadow  # other renderers of this model keep the model's
         if quality == "fast":
             flags = self._renderer.scene.flags
             flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
