@@ -404,13 +404,13 @@ def resolve_camera(cfg: Any) -> Any:
 
 def validate(cfg: RunConfig) -> None:
     """Raise ConfigError for values that cannot work (for any method's config)."""
-    from moser.envs.camera import RENDER_QUALITIES
+    from moser.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
 
     choices = {
         ("model", "condition"): ("action", "pose", "none"),
         ("intrinsic", "amim_form"): ("posterior_entropy", "info_gain"),
         ("intrinsic", "source"): ("intrinsic", "env"),
-        ("", "out_of_bounds"): ("reset", "clip"),
+        ("", "out_of_bounds"): OUT_OF_BOUNDS_MODES,
         ("", "render_quality"): RENDER_QUALITIES,
         ("", "device"): ("auto", "cpu", "cuda"),
         ("", "precision"): PRECISIONS,

@@ -131,6 +131,7 @@ MUTANTS: list[M] = [
     M("final_is_first_eval", "reproduce/figures/common.py", 'frame.groupby(RUN_KEYS, dropna=False)["step"].idxmax()', 'frame.groupby(RUN_KEYS, dropna=False)["step"].idxmin()', PL, "final performance read from the first evaluation"),
     M("fig7_step_exclusive", "reproduce/figures/bars.py", 'before = run[run["step"] <= step]', 'before = run[run["step"] < step]', PL, "Fig. 7 misses the evaluation at the step itself"),
     M("curve_partial_as_full", "reproduce/figures/curves.py", 'full = stats[stats["count"] == n]', 'full = stats', PL, "a mean of fewer seeds drawn as the mean of all"),
+    M("comparison_one_budget", "reproduce/figures/curves.py", '("" if t == last[task] else', '("" if t == last.max() else', PL, "finished runs of a shorter-budget task named as unfinished"),
     M("rliable_unseeded", "reproduce/figures/aggregates.py", "        np.random.seed(seed)  # StratifiedBootstrap", "        pass  # StratifiedBootstrap", PL, "bootstrap CIs not reproducible"),
     M("baseline_after_update", "moser/sensory_sac.py", "            centred = float(reward) - self.baseline\n            self.baseline += rate * (float(reward) - self.baseline)\n", "            self.baseline += rate * (float(reward) - self.baseline)\n            centred = float(reward) - self.baseline\n", RS, "r^s centred by a mean that already includes it"),
     M("baseline_not_resumed", "moser/sensory_sac.py", "        self.baseline = state.get(\"baseline\")", "        self.baseline = None", RS, "the running mean of r^s restarts on resume"),

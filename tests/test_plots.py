@@ -178,6 +178,14 @@ def test_harness_comparison_final_returns(tmp_path, name, variant_label):
     plots.draw(name, frame[~short], tmp_path, Options(quiet=True))
     per_seed = pd.read_csv(tmp_path / f"{name}.csv").set_index("label").loc[variant_label, "per_seed"]
     assert per_seed.startswith("0:110.0 1:") and per_seed.endswith(f"@{stopped_at:,}")
+    # Tasks with different budgets: a run that reaches its own task's last step is finished.
+    shorter = frame[frame["step"] < last].assign(task="cheetah_run")
+    plots.draw(name, pd.concat([frame, shorter], ignore_index=True), tmp_path, Options(quiet=True))
+    tidy = pd.read_csv(tmp_path / f"{name}.csv").set_index(["label", "task"])
+    at_stop = shorter[(shorter["label"] == variant_label) & (shorter["step"] == stopped_at)].sort_values("seed")
+    assert tidy.loc[(variant_label, "cheetah_run"), "per_seed"] == " ".join(
+        f"{int(seed)}:{ret:.1f}" for seed, ret in zip(at_stop["seed"], at_stop["return"]))  # no "@step"
+    assert tidy.loc[(variant_label, "walker_walk"), "per_seed"] == "0:110.0 1:130.0"
 
 
 def test_rliable_ci_reproducible_and_brackets_the_point():

@@ -164,7 +164,10 @@ def save(fig, out: Path, name: str, formats: tuple[str, ...] = ("png", "pdf")) -
     fig.tight_layout(rect=(0, bottom, 1, 1))
     paths = [out / f"{name}.{fmt}" for fmt in formats]
     for path in paths:
-        fig.savefig(path, dpi=110)
+        if path.suffix == ".png":
+            fig.savefig(path, dpi=110)
+        else:  # vector formats at matplotlib's own dpi, as before `formats` existed
+            fig.savefig(path)
     plt.close(fig)
     return paths
 

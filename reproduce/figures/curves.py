@@ -141,13 +141,13 @@ def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> lis
     paths = save(fig, out, name)
     finals = final_rows(frame)
     rows = []
-    last = int(finals["step"].max())
+    last = finals.groupby("task")["step"].max()  # each task's budget: tasks may have different ones
     for (label, task), part in finals.groupby(["label", "task"], sort=False):
         mean, std, n = mean_std(part["return"])
-        # A seed that stopped short of the others (an unfinished run) says where it stopped.
+        # A seed that stopped short of its task's other runs (an unfinished run) says where it stopped.
         rows.append({"label": label, "task": task, "final_mean": mean, "final_std": std, "seeds": n,
                      "final_step": int(part["step"].max()),
-                     "per_seed": " ".join(f"{int(s)}:{r:.1f}" + ("" if t == last else f"@{int(t):,}")
+                     "per_seed": " ".join(f"{int(s)}:{r:.1f}" + ("" if t == last[task] else f"@{int(t):,}")
                                           for s, r, t in zip(part["seed"], part["return"], part["step"]))})
     tidy = pd.DataFrame(rows)
     shown = pd.DataFrame({"method": tidy["label"], "task": tidy["task"].map(task_title),
