@@ -51,13 +51,9 @@ class Floor:
         self.data.qpos[:] = env.physics.data.ptr.qpos
         mujoco.mj_forward(self.model, self.data)
         self.n = env.task.action_repeat * env.n_substeps
-        from moser.envs.camera import shadow_map_for
+        from moser.envs.camera import quality_renderer
 
-        with shadow_map_for(self.model, quality):
-            self.renderer = mujoco.Renderer(self.model, env.image_size, env.image_size)
-        if quality == "fast":
-            self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-            self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self.renderer = quality_renderer(self.model, env.image_size, quality)
         self.cam = mujoco.MjvCamera()
         self.cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.cam.distance, self.cam.azimuth, self.cam.elevation = env.task.start_pose

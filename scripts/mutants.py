@@ -58,6 +58,7 @@ PL = "tests/test_plots.py"
 PR = "tests/test_precision.py::test_drq_sac_bf16_matches_fp32"
 VM = "tests/test_viewmap.py::test_sensory_replay_reward_structure_by_hand tests/test_viewmap.py::test_rank_agreement_with_mine_by_hand"
 P1K = "tests/test_envs.py::test_paper_1k_is_the_paper_scene_with_a_smaller_shadow_map"
+FST = "tests/test_envs.py::test_fast_is_the_paper_scene_without_shadows_or_reflections"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
 
 MUTANTS: list[M] = [
@@ -143,6 +144,8 @@ MUTANTS: list[M] = [
     # --- rendering (envs/camera.py)
     M("paper1k_not_applied", "moser/envs/camera.py", "model.vis.quality.shadowsize = min(asked, PAPER_1K_SHADOW)", "pass", P1K, "'paper-1k' renders the full shadow map"),
     M("paper1k_model_changed", "moser/envs/camera.py", "        model.vis.quality.shadowsize = asked\n", "        pass\n", P1K, "'paper-1k' shrinks the shadow map of every later renderer of the model"),
+    M("fast_keeps_shadows", "moser/envs/camera.py", "        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0\n", "        pass\n", FST, "'fast' still draws the shadow pass"),
+    M("fast_keeps_reflections", "moser/envs/camera.py", "        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0\n", "        pass\n", FST, "'fast' still draws the reflection pass"),
     M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 

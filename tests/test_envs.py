@@ -407,6 +407,20 @@ def test_paper_1k_is_the_paper_scene_with_a_smaller_shadow_map():
     assert (diff > 8).mean() < 0.005
 
 
+def test_fast_is_the_paper_scene_without_shadows_or_reflections():
+    """'fast' turns off exactly the shadow and reflection passes; 'paper' keeps the model's scene."""
+    import mujoco
+
+    shadow, reflection = mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION
+    with env_of("walker_walk", render_quality="paper") as paper, env_of("walker_walk", render_quality="fast") as fast:
+        for env, on in ((paper, 1), (fast, 0)):
+            flags = env._renderer._renderer.scene.flags  # noqa: SLF001
+            assert (flags[shadow], flags[reflection]) == (on, on), env.render_quality
+        frames = paper.reset(seed=0)[0]["pixels"].astype(np.int16), fast.reset(seed=0)[0]["pixels"]
+    diff = np.abs(frames[0] - frames[1])
+    assert diff.mean() > 1  # measured 9.2 levels on walker: its shadow and the floor's reflection are gone
+
+
 def test_mujoco_imported_first_still_renders_headless():
     """MuJoCo picks its GL backend at import; moser.envs falls back to EGL if it was too late."""
     import os

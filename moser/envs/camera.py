@@ -131,6 +131,22 @@ def shadow_map_for(model, quality: str):
         model.vis.quality.shadowsize = asked
 
 
+def quality_renderer(model, size: int, quality: str):
+    """A mujoco.Renderer(model, size, size) that draws `quality`'s scene (see FrameRenderer).
+
+    The one place a render quality becomes GL settings: the env's renderer and the benchmark's
+    raw-physics floor (scripts/bench_env.py) both build theirs here, so they draw the same scene.
+    """
+    import mujoco
+
+    with shadow_map_for(model, quality):
+        renderer = mujoco.Renderer(model, size, size)
+    if quality == "fast":
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+    return renderer
+
+
 class FrameRenderer:
     """One mujoco.Renderer + one free MjvCamera, built once and reused for every frame.
 
@@ -157,8 +173,7 @@ class FrameRenderer:
         self.quality = quality
         _use_egl_if_asked(mujoco)
         try:
-            with shadow_map_for(model, quality):
-                self._renderer = mujoco.Renderer(model, self.size, self.size)
+            self._renderer = quality_renderer(model, self.size, quality)
         except Exception as err:  # noqa: BLE001 - add the usual cause to MuJoCo's terse GL errors
             import os
 
@@ -168,10 +183,6 @@ class FrameRenderer:
                 "in the environment, or import moser.envs before mujoco/dm_control "
                 f"(MUJOCO_GL here: {os.environ.get('MUJOCO_GL')!r}; a value set after mujoco was "
                 "imported has no effect)") from err
-        if quality == "fast":
-            flags = self._renderer.scene.flags
-            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-            flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
 
