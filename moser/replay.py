@@ -97,14 +97,16 @@ class SequenceReplay:
     def sample(self, batch: int, length: int, rng: np.random.Generator, device: torch.device | str = "cpu") -> Batch:
         """`batch` sequences of `length` consecutive rows, time-major, as tensors on `device`."""
         idx = self.sample_indices(batch, length, rng)
-        first = self.is_first[idx].copy()
-        first[0] = 1.0  # every sequence starts from a fresh state
+        true_first = self.is_first[idx]
+        first = true_first.copy()
+        first[0] = 1.0  # every sequence starts from a fresh state; its reward stays a real target
         return Batch(
             pixels=torch.as_tensor(self.pixels[idx]).to(device),
             action=torch.as_tensor(self.action[idx]).to(device),
             reward=torch.as_tensor(self.reward[idx]).to(device),
             is_first=torch.as_tensor(first).to(device),
             condition=torch.as_tensor(self.condition[idx]).to(device),
+            reward_mask=torch.as_tensor(1.0 - true_first).to(device),
         )
 
     def last(self, n: int) -> dict[str, np.ndarray]:

@@ -147,6 +147,22 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
+LEARNING_MATH_VERSION = 2
+"""Bumped whenever a change alters what training computes, so results can tell runs apart
+(env.json's `learning_math`; `reproduce claims` flags comparisons across versions).
+1: up to the reward-mask fix (the reward loss also dropped the first row of every sampled window).
+2: the reward loss masks true episode starts only."""
+
+
+def learning_math_history(previous: dict[str, Any] | None) -> list[int]:
+    """Every learning-math version a run has trained under, oldest first: a run resumed across
+    a change has trained partly under each. Runs saved before the field existed count as 1."""
+    seen = list((previous or {}).get("learning_math_history") or ([(previous or {}).get("learning_math", 1)] if previous else []))
+    if not seen or seen[-1] != LEARNING_MATH_VERSION:
+        seen.append(LEARNING_MATH_VERSION)
+    return seen
+
+
 def environment_info(device: torch.device) -> dict[str, Any]:
     """Versions, git sha and device of this run (env.json)."""
     versions = {}
@@ -163,7 +179,7 @@ def environment_info(device: torch.device) -> dict[str, Any]:
         sha, dirty = "", False
     return {
         "python": sys.version.split()[0], "platform": platform.platform(), "packages": versions,
-        "git_sha": sha or None, "git_dirty": dirty, "device": str(device),
+        "git_sha": sha or None, "git_dirty": dirty, "learning_math": LEARNING_MATH_VERSION, "device": str(device),
         "cuda_device": torch.cuda.get_device_name(0) if device.type == "cuda" else None,
         "cpu_count": os.cpu_count(), "torch_threads": torch.get_num_threads(),
         "MUJOCO_GL": os.environ.get("MUJOCO_GL"),

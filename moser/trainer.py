@@ -20,7 +20,7 @@ import torch
 from moser.config import ADDED_OPTIONS, RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
 from moser.replay import rows_for_budget
 from moser.rundir import (CsvLog, atomic_savez, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info,
-                          read_csv, trim_csv)
+                          learning_math_history, read_csv, trim_csv)
 
 TRAIN_COLUMNS = [
     "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
@@ -130,7 +130,18 @@ class Trainer:
     def _check_config(self) -> None:
         check_run_config(self.run_dir, self.cfg)
         atomic_write_json(self.run_dir / "config.json", to_dict(self.cfg))
-        atomic_write_json(self.run_dir / "env.json", environment_info(resolve_device(self.cfg.device)))
+        env_path = self.run_dir / "env.json"
+        try:
+            previous = json.loads(env_path.read_text()) if env_path.exists() else None
+        except json.JSONDecodeError:
+            previous = None
+        info = environment_info(resolve_device(self.cfg.device))
+        info["learning_math_history"] = learning_math_history(previous)
+        info["first_git_sha"] = previous.get("first_git_sha", previous.get("git_sha")) if previous else info["git_sha"]
+        if len(info["learning_math_history"]) > 1:
+            self._log(f"[resume] this run trained under learning-math versions {info['learning_math_history']} "
+                      "(moser/rundir.py LEARNING_MATH_VERSION); its results mix them")
+        atomic_write_json(env_path, info)
 
     def _resume(self) -> None:
         # checkpoint.pt, else the one before it (checkpoint.prev.pt): a file cut short by a disk

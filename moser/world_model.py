@@ -30,6 +30,14 @@ class Batch:
     reward: torch.Tensor  # (T, B) reward that arrived with this obs
     is_first: torch.Tensor  # (T, B) 1.0 at episode starts
     condition: torch.Tensor  # (T, B, 3) sensory action in effect, or (T, B, 3) camera state
+    reward_mask: torch.Tensor | None = None
+    """(T, B) 1.0 where `reward` is a real transition's reward, 0.0 at true episode starts. It is kept
+    apart from is_first because the replay forces is_first at the start of every sampled window (the
+    RSSM restarts there) while that row's reward is still real. None: 1 - is_first (hand-built batches)."""
+
+    def reward_weights(self) -> torch.Tensor:
+        """The reward loss's per-row weights (see reward_mask)."""
+        return (1.0 - self.is_first.float()) if self.reward_mask is None else self.reward_mask.float()
 
 
 class WorldModel(nn.Module):
@@ -70,8 +78,8 @@ class WorldModel(nn.Module):
         feat = self.rssm.feat(post)
         obs_ll = self.image_log_prob(feat, batch.condition, batch.pixels)
         obs_loss = -obs_ll.mean()
-        # The reward of a first step belongs to no transition: mask it out.
-        valid = 1.0 - batch.is_first.float()
+        # The reward of a true episode start belongs to no transition: mask it out (and only it).
+        valid = batch.reward_weights()
         reward_err = (self.predict_reward(feat) - batch.reward).pow(2)
         reward_loss = 0.5 * (reward_err * valid).sum() / valid.sum().clamp(min=1.0)
         kl = balanced_kl(post["logits"], prior["logits"], self.cfg.kl_balance, self.cfg.free_nats)

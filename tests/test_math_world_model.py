@@ -171,3 +171,37 @@ def test_observe_resets_inside_a_sequence():
     torch.testing.assert_close(post["logits"][3, 0], fresh_post["logits"][0])
     torch.testing.assert_close(prior["logits"][3, 0], fresh_prior["logits"][0])
     assert (post["deter"][3, 1] - fresh_post["deter"][1]).abs().max() > 1e-3  # column 1 carries on
+
+
+def test_reward_mask_keeps_the_reward_of_a_window_start_that_is_no_episode_start():
+    """Call site: a window sampled from the replay mid-episode. The replay forces is_first at its
+    first row (the RSSM restarts there) but that row's reward is a real target; only the row that
+    truly starts an episode is masked. Expected loss: the mean over the rows named here by hand."""
+    import numpy as np
+
+    from moser.replay import SequenceReplay
+
+    replay = SequenceReplay(16, (3, 64, 64), 2, verbose=False)
+    g = np.random.default_rng(0)
+    for t in range(12):  # episodes start at rows 0 and 7; rewards 10 + t tell the rows apart
+        replay.add(g.integers(0, 256, (3, 64, 64), dtype=np.uint8), g.uniform(-1, 1, 2), 10.0 + t, t in (0, 7),
+                   g.uniform(-1, 1, 3), np.zeros(3))
+
+    class Fixed(np.random.Generator):  # windows starting at rows 2 (mid-episode) and 5 (crosses row 7)
+        def integers(self, *args, **kwargs):
+            return np.array([2, 5])
+
+    batch = replay.sample(2, T, Fixed(np.random.PCG64(0)))
+    assert batch.is_first[0].tolist() == [1.0, 1.0]  # the RSSM restarts at every window
+    # Reward targets kept: every row but row 7 (window 2, offset 2).
+    expected_mask = torch.ones(T, B)
+    expected_mask[2, 1] = 0.0
+    assert torch.equal(batch.reward_mask, expected_mask)
+    wm = _model()
+    _, scalars, post, _ = _loss_with_states(wm, batch)
+    with torch.no_grad():
+        feat = torch.cat([post["stoch"].flatten(-2), post["deter"]], -1)
+        pred = wm.reward_head(feat).squeeze(-1)
+    keep = expected_mask.bool()
+    expected = 0.5 * ((pred[keep] - batch.reward[keep]) ** 2).mean()
+    assert scalars["reward_loss"] == pytest.approx(expected.item(), rel=1e-5)

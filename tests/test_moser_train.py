@@ -44,6 +44,22 @@ def test_smoke_run_writes_the_run_directory(reference_run: Path):
     assert any(abs(float(r["final_camera_d"]) - 3.0) > 1e-3 for r in evals)
 
 
+def test_env_json_records_the_learning_math_version_across_resumes(reference_run: Path):
+    """A run resumed across a learning-math change keeps every version it trained under, oldest
+    first; runs from before the field existed count as version 1."""
+    import json
+
+    from moser.rundir import LEARNING_MATH_VERSION, learning_math_history
+
+    info = json.loads((reference_run / "env.json").read_text())
+    assert info["learning_math"] == LEARNING_MATH_VERSION
+    assert info["learning_math_history"] == [LEARNING_MATH_VERSION]
+    assert info["first_git_sha"] == info["git_sha"]
+    assert learning_math_history({"git_sha": "abc"}) == [1, LEARNING_MATH_VERSION]  # a pre-field run
+    assert learning_math_history({"learning_math_history": [1, LEARNING_MATH_VERSION]}) == [1, LEARNING_MATH_VERSION]
+    assert learning_math_history(None) == [LEARNING_MATH_VERSION]
+
+
 def test_kill_after_a_mid_run_checkpoint_resumes_from_it(reference_run: Path, tmp_path: Path):
     # Killed during the second episode, once the checkpoint at env step 1,000 (after the first
     # training episode and its evaluation) is on disk: resuming must restore mid-run state.

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# The claims' evidence runs at `small`, in two background lanes that share one queue
+# (scripts/evidence_queue.txt). Each lane takes the next run that is neither DONE nor held by the
+# other lane (flock on the run's .lane.lock), trains it to the end at one torch thread, then copies
+# its light files (CSVs, config, env, log, camera path, DONE) to results/evidence/. Killing a lane
+# loses at most one checkpoint interval: the next start resumes every run from its checkpoint.
+#
+#   bash scripts/evidence_lanes.sh start     # two lanes, logs/lane1.log and logs/lane2.log
+#   bash scripts/evidence_lanes.sh status    # each queued run: done / running / step reached
+#   bash scripts/evidence_lanes.sh sync      # copy what every run has logged so far to results/evidence
+#   bash scripts/evidence_lanes.sh stop
+#
+# Run directories live in $EVIDENCE_RUNS (default /root/moser-evidence), outside the work tree,
+# because checkpoints and replays (hundreds of MB a run) are not kept in git.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUNS=${EVIDENCE_RUNS:-/root/moser-evidence}
+QUEUE=scripts/evidence_queue.txt
+KEEP="config.json env.json eval.csv train.csv log.txt camera_path.csv DONE FAILED"
+export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
+
+entries() { grep -v '^\s*#' "$QUEUE" | grep -v '^\s*$'; }
+run_dir() { echo "$RUNS/$1/$2/small/$3/seed$4"; }
+
+sync_one() {  # run dir -> results/evidence/<method>/<task>/small/<variant>/seed<seed>
+  local src=$1 dst=results/evidence/${1#"$RUNS"/}
+  mkdir -p "$dst"
+  for f in $KEEP; do [ -f "$src/$f" ] && cp -p "$src/$f" "$dst/$f.tmp" && mv "$dst/$f.tmp" "$dst/$f"; done
+  return 0
+}
+
+lane() {
+  local name=$1
+  while true; do
+    local started=0
+    while read -r method task variant seed overrides; do
+      local dir; dir=$(run_dir "$method" "$task" "$variant" "$seed")
+      [ -f "$dir/DONE" ] && continue
+      mkdir -p "$dir"
+      exec 9>"$dir/.lane.lock"
+      if ! flock -n 9; then exec 9>&-; continue; fi
+      started=1
+      echo "$(date -u +%FT%TZ) $name: $method $task $variant seed $seed"
+      # shellcheck disable=SC2086
+      if .venv/bin/reproduce train --method "$method" --task "$task" --preset small --seed "$seed" threads=1 \
+           $overrides --run-dir "$dir" >>"$dir/log.txt" 2>&1; then
+        echo "$(date -u +%FT%TZ) $name: done $dir"
+      else
+        echo "$(date -u +%FT%TZ) $name: FAILED $dir (see $dir/log.txt)"; touch "$dir/.lane.failed"
+      fi
+      sync_one "$dir"
+      exec 9>&-
+      break  # re-read the queue: it may have grown
+    done < <(entries | while read -r m t v s o; do [ -f "$(run_dir "$m" "$t" "$v" "$s")/.lane.failed" ] || echo "$m $t $v $s $o"; done)
+    [ "$started" = 1 ] || { echo "$(date -u +%FT%TZ) $name: queue empty"; return 0; }
+  done
+}
+
+case "${1:-}" in
+  start)
+    mkdir -p logs "$RUNS"
+    for n in lane1 lane2; do
+      if [ -f "logs/$n.pid" ] && kill -0 "$(cat "logs/$n.pid")" 2>/dev/null; then echo "$n already running"; continue; fi
+      nohup bash "$0" _lane "$n" >>"logs/$n.log" 2>&1 &
+      echo $! >"logs/$n.pid"; echo "$n started (pid $!, log logs/$n.log)"
+      sleep 20  # the second lane must see the first one's lock
+    done ;;
+  _lane) lane "$2" ;;
+  stop)
+    for n in lane1 lane2; do [ -f "logs/$n.pid" ] && kill -- "$(cat "logs/$n.pid")" 2>/dev/null && echo "$n stopped"; done
+    pkill -f "reproduce train .*--run-dir $RUNS" || true ;;
+  sync)
+    entries | while read -r m t v s _; do d=$(run_dir "$m" "$t" "$v" "$s"); [ -f "$d/config.json" ] && sync_one "$d"; done; true ;;
+  status)
+    entries | while read -r m t v s _; do
+      d=$(run_dir "$m" "$t" "$v" "$s"); state="queued"
+      if [ -f "$d/DONE" ]; then state="done"; elif [ -f "$d/.lane.failed" ]; then state="failed ($d/log.txt)";
+      elif [ -f "$d/eval.csv" ]; then state="at env step $(tail -1 "$d/eval.csv" | cut -d, -f1)"; fi
+      printf '%-13s %-14s %-12s seed %s  %s\n' "$m" "$t" "$v" "$s" "$state"
+    done ;;
+  *) sed -n '2,14p' "$0"; exit 2 ;;
+esac
