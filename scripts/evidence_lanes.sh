@@ -43,7 +43,7 @@ lane() {
       echo "$(date -u +%FT%TZ) $name: $method $task $variant seed $seed"
       # shellcheck disable=SC2086
       if .venv/bin/reproduce train --method "$method" --task "$task" --preset small --seed "$seed" threads=1 \
-           $overrides --run-dir "$dir" >>"$dir/log.txt" 2>&1; then
+           $overrides --run-dir "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
         echo "$(date -u +%FT%TZ) $name: done $dir"
       else
         echo "$(date -u +%FT%TZ) $name: FAILED $dir (see $dir/log.txt)"; touch "$dir/.lane.failed"
