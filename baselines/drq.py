@@ -7,7 +7,9 @@ the critic is Q(z, c, a^m, a^s), and a^s moves the real camera every k steps).
     views     replicate pad `image_pad` then a random crop back to 64x64, independently per sample;
               the soft target averages K views of s', the critic loss sums over M views of s
     replay    the harness's SequenceReplay of single uint8 frames; a transition is a window of
-              frame_stack + 1 rows, with frames before an episode start replaced by its first frame
+              frame_stack + 1 rows, with frames before an episode start replaced by its first frame;
+              its `condition` column holds each state's sensory phase (joint camera methods)
+    init      every Linear orthogonal with zero bias (DrQ's utils.weight_init)
 The SAC itself is moser/sac.py, the loop is moser/trainer.py. Inputs are 64x64 (the paper's MF
 baselines), not DrQ's 84x84. docs/baselines.md has the fidelity table.
 """
@@ -44,6 +46,23 @@ class DrqConfig(RunConfig):
     """M: augmented views of s whose critic losses are summed."""
     joint: bool = False
     """MF-joint: the actor also outputs the sensory action and sees the camera state c."""
+    sensor_phase: bool = False
+    """Joint camera methods (MF-joint, sugarl_camera): the critic and actor also see where the step
+    falls in the sensory period, [a^s applies now, (t mod k) / k], because the env applies a^s only
+    every k steps and the stored a^s of the other steps changed nothing (docs/baselines.md)."""
+
+    def sensory_dim(self) -> int:
+        """Size of the sensory part of the action: the camera's 3 for joint methods, else 0."""
+        return 3 if self.joint else 0
+
+    def sees_camera(self) -> bool:
+        """Whether the encoder's features carry the camera state c (and the sensory phase)."""
+        return self.joint
+
+    def check(self) -> None:
+        """DrQ-family checks (moser.config.validate calls this)."""
+        if self.sensor_phase and not self.sees_camera():
+            raise ValueError("sensor_phase=true needs a joint camera method (mf_joint, sugarl_camera)")
 
 
 # ----- network and augmentation ------------------------------------------------------------------
@@ -68,8 +87,21 @@ def random_shift(pixels, pad: int, generator=None):
     return padded.permute(0, 2, 3, 1)[batch, rows, cols].permute(0, 3, 1, 2)
 
 
-def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int, with_camera: bool):
-    """DrQ's pixel encoder (plus the 3-d camera state appended for MF-joint and SUGARL)."""
+def drq_weight_init(module) -> None:
+    """DrQ's init (denisyarats/drq utils.weight_init): every Linear orthogonal with zero bias;
+    convolutions keep torch's default."""
+    from torch import nn
+
+    for m in module.modules():
+        if isinstance(m, nn.Linear):
+            nn.init.orthogonal_(m.weight.data)
+            if m.bias is not None:
+                m.bias.data.fill_(0.0)
+
+
+def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int, with_camera: bool, extra: int = 3):
+    """DrQ's pixel encoder, plus `extra` state numbers appended to its output when `with_camera`
+    (the camera state of MF-joint and sugarl_camera, and their sensory phase)."""
     import torch
     from torch import nn
 
@@ -84,7 +116,7 @@ def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int
             with torch.no_grad():
                 flat = self.convs(torch.zeros(1, in_channels, image_size, image_size)).shape[-1]
             self.head = nn.Sequential(nn.Linear(flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh())
-            self.out_dim = feature_dim + (3 if with_camera else 0)
+            self.out_dim = feature_dim + (extra if with_camera else 0)
 
         def forward(self, obs):
             pixels, camera = obs if with_camera else (obs, None)
@@ -98,63 +130,93 @@ def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int
 class DrqAgent:
     """DrQ / MF-multiview / MF-joint behind the trainer's agent interface."""
 
+    metrics: tuple[str, ...] = ("alpha_loss", "batch_reward")
+    """train.csv columns this agent reports beyond the trainer's own (moser/trainer.py)."""
+
     def __init__(self, cfg: DrqConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
-                 device, rng: np.random.Generator, q_heads: int = 1):
+                 device, rng: np.random.Generator, split_heads: bool = False):
         import torch
 
+        from moser.envs import get_task
         from moser.precision import describe, resolve_precision
         from moser.replay import SequenceReplay
         from moser.sac import SAC
 
         self.cfg, self.motor_dim, self.device, self.rng = cfg, motor_dim, device, rng
-        self.sensor_dim = 3 if cfg.joint else 0
+        self.sensor_dim = cfg.sensory_dim()
         self.action_dim = motor_dim + self.sensor_dim
+        # k of the env the agent acts in: the phase input and its consistency check need it.
+        self.sensor_every = cfg.sensor_every or get_task(cfg.task).sensor_every
         channels, size = pixel_shape[0], pixel_shape[-1]
-        self.encoder = make_encoder(channels * cfg.frame_stack, cfg.encoder_depth, cfg.feature_dim, size, cfg.joint)
+        self.encoder = make_encoder(channels * cfg.frame_stack, cfg.encoder_depth, cfg.feature_dim, size, cfg.sees_camera(),
+                                    extra=3 + (2 if cfg.sensor_phase else 0))
         self.autocast_dtype = resolve_precision(cfg.precision, device)
         print(f"[precision] encoder, critic and actor updates in {describe(cfg.precision, device)}", flush=True)
-        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, q_heads=q_heads,
+        split = (motor_dim, self.sensor_dim) if split_heads else None
+        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, action_split=split,
                        device=device, autocast_dtype=self.autocast_dtype)
+        drq_weight_init(self.sac)  # encoder head, actor and critics; then the targets start equal again
+        self.sac.encoder_target.load_state_dict(self.encoder.state_dict())
+        self.sac.q1_target.load_state_dict(self.sac.q1.state_dict())
+        self.sac.q2_target.load_state_dict(self.sac.q2.state_dict())
         self.replay = SequenceReplay(capacity, pixel_shape, self.action_dim)
         self.updates = 0
         self._frames: deque = deque(maxlen=cfg.frame_stack)
-        self._held = np.zeros(self.sensor_dim, np.float32)
+        self._t = 0  # agent steps into the episode: the sensory phase
         self._torch = torch
 
     # ----- acting ---------------------------------------------------------------------------------
+    def phase(self, t: int) -> np.ndarray:
+        """The sensory phase of the state t agent steps into an episode, as the replay's `condition`
+        column stores it: [1 if a^s applies at the next step (t mod k == 0), (t mod k) / k, 0]."""
+        k = self.sensor_every
+        return np.array([float(t % k == 0), (t % k) / k, 0.0], np.float32)
+
+    def _state(self, camera, phase):
+        """What the encoder appends to its features: c, and the phase's first two numbers when on."""
+        return np.concatenate([camera, phase[..., :2]], -1) if self.cfg.sensor_phase else camera
+
     def _obs_tensor(self, pixels: np.ndarray, camera: np.ndarray | None):
         """Stacked frames (and camera state) of one step as a batch of one."""
         torch = self._torch
         stack = torch.as_tensor(np.concatenate(list(self._frames)), device=self.device).unsqueeze(0).float() / 255.0
-        if not self.cfg.joint:
+        if not self.cfg.sees_camera():
             return stack
-        return stack, torch.as_tensor(np.asarray(camera, np.float32), device=self.device).unsqueeze(0)
+        state = self._state(np.asarray(camera, np.float32), self.phase(self._t))
+        return stack, torch.as_tensor(state, device=self.device).unsqueeze(0)
 
     def begin_episode(self, obs: dict, training: bool) -> None:
         """Fill the frame stack with the first frame; in training, store it as an episode start."""
         self._frames.clear()
         for _ in range(self.cfg.frame_stack):
             self._frames.append(obs["pixels"])
-        self._held = np.zeros(self.sensor_dim, np.float32)
+        self._t = 0
         if training:
-            self.replay.add(obs["pixels"], np.zeros(self.action_dim, np.float32), 0.0, True, np.zeros(3), obs["camera"])
+            self.replay.add(obs["pixels"], np.zeros(self.action_dim, np.float32), 0.0, True, self.phase(0), obs["camera"])
 
     def begin_evaluation(self, seed: int) -> None:
         """Evaluation acts with tanh(mean): it draws no random numbers."""
 
     def act(self, obs: dict, sensor_due: bool, mode: str) -> np.ndarray:
         """[motor] or, for MF-joint, [motor, sensory]; uniform motor actions and a still camera while seeding."""
+        if self.cfg.sensor_phase and sensor_due != bool(self._t % self.sensor_every == 0):
+            raise RuntimeError(f"sensory phase out of step with the env at agent step {self._t} (k={self.sensor_every})")
         if mode == "seed":
             motor = self.rng.uniform(-1, 1, self.motor_dim).astype(np.float32)
-            return np.concatenate([motor, np.zeros(self.sensor_dim, np.float32)])
+            return np.concatenate([motor, self.seed_sensory_action()])
         action = self.sac.act(self._obs_tensor(obs["pixels"], obs["camera"]), deterministic=(mode == "eval"))
         return action.squeeze(0).cpu().numpy().astype(np.float32)
+
+    def seed_sensory_action(self) -> np.ndarray:
+        """The sensory part of a seeding action: a still camera."""
+        return np.zeros(self.sensor_dim, np.float32)
 
     def observe(self, obs: dict, action: np.ndarray, reward: float, info: dict, training: bool) -> None:
         """Push the new frame on the stack; in training, store the step."""
         self._frames.append(obs["pixels"])
+        self._t += 1
         if training:
-            self.replay.add(obs["pixels"], np.asarray(action, np.float32), reward, False, np.zeros(3), obs["camera"])
+            self.replay.add(obs["pixels"], np.asarray(action, np.float32), reward, False, self.phase(self._t), obs["camera"])
 
     def end_episode(self, obs: dict, training: bool) -> dict[str, float]:
         """Nothing to close: DrQ learns from the replay only."""
@@ -176,14 +238,14 @@ class DrqAgent:
             if starts.any():
                 frames[:i, starts] = frames[i, starts][None]
         stack = lambda rows: np.concatenate(list(rows), axis=1)  # noqa: E731 - (B, stack*C, H, W)
-        camera = self.replay.camera[idx]
+        camera = self._state(self.replay.camera[idx], self.replay.condition[idx])
         return {"obs": stack(frames[:-1]), "next_obs": stack(frames[1:]), "camera": camera[-2], "next_camera": camera[-1],
                 "action": self.replay.action[idx[-1]], "reward": self.replay.reward[idx[-1]],
                 "weight": (1.0 - first[-1]).astype(np.float32)}
 
     def _views(self, pixels, camera, n: int) -> list:
         views = [random_shift(pixels, self.cfg.image_pad) for _ in range(n)]
-        return [(v, camera) for v in views] if self.cfg.joint else views
+        return [(v, camera) for v in views] if self.cfg.sees_camera() else views
 
     def sac_batch(self, batch: int) -> tuple[dict, list, list]:
         """A SAC batch on the device with its M views of s and K views of s'."""
@@ -248,4 +310,5 @@ _SMOKE = {"total_env_steps": 1200, "seed_env_steps": 400, "train_every": 10, "up
 _PAPER = {"train_every": 1, "updates_per_train": 1, "seed_env_steps": 2000, "replay_capacity": 100_000}
 
 DRQ_PRESETS: dict[str, dict[str, Any]] = {"paper": _PAPER, "small": _SMALL, "smoke": _SMOKE}
-MF_JOINT_PRESETS: dict[str, dict[str, Any]] = {name: {**p, "joint": True} for name, p in DRQ_PRESETS.items()}
+MF_JOINT_PRESETS: dict[str, dict[str, Any]] = {name: {**p, "joint": True, "sensor_phase": True}
+                                                for name, p in DRQ_PRESETS.items()}

@@ -1,37 +1,75 @@
-"""SUGARL (Shang & Ryoo, NeurIPS 2023; §5.1 baseline) adapted to a real movable camera.
+"""SUGARL (Shang & Ryoo, NeurIPS 2023), the §5.1 baseline, and this project's camera adaptation.
 
-SUGARL's sensory policy picks a foveal crop of a fixed frame. Here, as in MOSER's setting, its
-sensory action moves the camera (distance, azimuth, elevation deltas every k steps, exactly as
-MOSER's does); the rest is SUGARL's:
+`sugarl`: the paper's SUGARL, as in elicassion/sugarl agent/drqv2_dmc_sugarl.py. The camera stays
+fixed; the sensory action moves a fovea over the fixed frame (moser/envs/fovea.py: 84 x 84 grey,
+fovea 50 px, relative shifts, 3-frame stack, 3-stack max PVM).
+`sugarl_camera`: this project's own adaptation, not in the paper: the same agent whose sensory
+action moves MOSER's camera (distance, azimuth, elevation deltas every k steps), with the sensory
+phase in its state (baselines/drq.py DrqConfig.sensor_phase).
+
+Both share SUGARL's parts:
     sensorimotor reward  an inverse-dynamics net predicts a^m_t from (z_t, z_{t+1}); the reward of a
                          transition is r + scale * r_sm with r_sm = -||a^m_hat - a^m||^2 / |A^m|
-                         (detached; per-task scales from SUGARL's get_sugarl_reward_scale_dmc)
-    joint critic         motor and sensory Q heads (each a twin) summed into Q = Q_m + Q_s, target
-                         r + gamma * (min Q_m' + min Q_s' - alpha log pi), one actor for [a^m, a^s]
+                         (detached; per-task scales from sugarl common/utils.py get_sugarl_reward_scale_dmc)
+    critic               Q = Q_m(z, a^m) + Q_s(z, a^s), each head its own MLP and its own twin min
+                         (sugarl ActiveCritic); target r + gamma * (min Q_m' + min Q_s' - alpha log pi)
+    actor                motor and sensory heads on the shared encoder features (sugarl ActiveActor)
 The backbone is this harness's DrQ (baselines/drq.py) rather than SUGARL's DrQ-v2: one SAC
-(moser/sac.py with two critic heads), one replay, one trainer. docs/baselines.md lists the differences.
+(moser/sac.py with action_split), one replay, one trainer. docs/baselines.md lists the differences.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.drq import MF_JOINT_PRESETS, DrqAgent, DrqConfig
+import numpy as np
 
-# SUGARL's per-task reward scales (common/utils.py get_sugarl_reward_scale_dmc); 1.0 elsewhere.
-SUGARL_REWARD_SCALE = {"walker_walk": 0.58, "cheetah_run": 0.49, "reacher_easy": 0.40}
+from baselines.drq import MF_JOINT_PRESETS, DrqAgent, DrqConfig
+from moser.envs.fovea import FoveaSettings, check_fovea
+
+# SUGARL's per-task reward scales (common/utils.py get_sugarl_reward_scale_dmc: a reference return
+# / 500 per task); its default branch returns 1.0 for every task it does not list (quadruped, Jaco).
+SUGARL_REWARD_SCALE = {"walker_walk": 290 / 500, "cheetah_run": 245 / 500, "reacher_easy": 200 / 500}
+SENSORY_KINDS = ("fovea", "camera")
 
 
 @dataclass(frozen=True)
 class SugarlConfig(DrqConfig):
-    """A SUGARL run: DrQ with a joint action, two critic heads and the sensorimotor reward."""
+    """A SUGARL run: DrQ with a joint action, per-part heads and the sensorimotor reward."""
 
     joint: bool = True
+    sensory_kind: str = "fovea"
+    """'fovea' (the paper's SUGARL: a crop of the fixed view) or 'camera' (sugarl_camera: moves the camera)."""
+    fovea: FoveaSettings = field(default_factory=FoveaSettings)
+    """The fovea variant's settings (moser/envs/fovea.py); used when sensory_kind='fovea'."""
     reward_scale: float | None = None
     """Weight of the sensorimotor reward; None takes SUGARL's per-task scale (1.0 for tasks it lacks)."""
     inverse_hidden: int = 1024
     """Width of the inverse-dynamics net's two hidden layers."""
     inverse_lr: float = 1e-3
+
+    def sensory_dim(self) -> int:
+        return 2 if self.sensory_kind == "fovea" else 3
+
+    def sees_camera(self) -> bool:
+        return self.sensory_kind == "camera"
+
+    def env_options(self, variant: str) -> dict[str, Any]:
+        return {"fovea": self.fovea} if variant == "fovea" else {}
+
+    def check(self) -> None:
+        if self.sensory_kind not in SENSORY_KINDS:
+            raise ValueError(f"sensory_kind={self.sensory_kind!r} is not one of {', '.join(SENSORY_KINDS)}")
+        if not self.joint:
+            raise ValueError("SUGARL needs joint=true: its actor outputs the sensory action")
+        if self.sensory_kind == "fovea":
+            check_fovea(self.fovea)
+            if self.frame_stack != 1:
+                raise ValueError(f"frame_stack={self.frame_stack}: the fovea env stacks frames itself "
+                                 f"(fovea.frame_stack={self.fovea.frame_stack}); keep frame_stack=1")
+            if self.sensor_phase:
+                raise ValueError("sensor_phase=true: the fovea moves every step, it has no sensory period")
+        super().check()
 
 
 def sugarl_reward(predicted_motor, motor):
@@ -40,7 +78,9 @@ def sugarl_reward(predicted_motor, motor):
 
 
 class SugarlAgent(DrqAgent):
-    """DrQ agent with SUGARL's joint critic and sensorimotor reward."""
+    """DrQ agent with SUGARL's per-part heads and sensorimotor reward (fovea or camera)."""
+
+    metrics = (*DrqAgent.metrics, "inverse_loss")
 
     def __init__(self, cfg: SugarlConfig, motor_dim, pixel_shape, capacity, device, rng):
         import torch
@@ -48,13 +88,17 @@ class SugarlAgent(DrqAgent):
 
         from moser.nets import mlp
 
-        if not cfg.joint:
-            raise ValueError("sugarl needs joint=true: its actor moves the camera")
-        super().__init__(cfg, motor_dim, pixel_shape, capacity, device, rng, q_heads=2)
+        super().__init__(cfg, motor_dim, pixel_shape, capacity, device, rng, split_heads=True)
         self.scale = SUGARL_REWARD_SCALE.get(cfg.task, 1.0) if cfg.reward_scale is None else cfg.reward_scale
         self.inverse = nn.Sequential(mlp(2 * self.encoder.out_dim, cfg.inverse_hidden, 2, motor_dim, act=nn.ReLU),
                                      nn.Tanh()).to(device)
         self.inverse_opt = torch.optim.Adam(self.inverse.parameters(), lr=cfg.inverse_lr)
+
+    def seed_sensory_action(self) -> np.ndarray:
+        """SUGARL seeds its fovea with uniform actions (its act() before learning_starts); the camera stays still."""
+        if self.cfg.sensory_kind == "fovea":
+            return self.rng.uniform(-1, 1, self.sensor_dim).astype(np.float32)
+        return super().seed_sensory_action()
 
     def update(self, batch: dict, obs_views: list, next_views: list) -> dict[str, float]:
         """The sensorimotor reward under the current inverse model, then its own step, then SAC's."""
@@ -62,9 +106,11 @@ class SugarlAgent(DrqAgent):
         with torch.no_grad():
             z = torch.cat([self.sac.features(obs_views[0]), self.sac.features(next_views[0])], -1)
         motor = batch["action"][:, : self.motor_dim]
+        weight = batch["weight"]  # 0 where the row starts an episode: no transition to invert
         with torch.enable_grad():
             predicted = self.inverse(z)
-            inverse_loss = (predicted - motor).pow(2).mean()
+            per_row = (predicted - motor).pow(2).mean(-1)
+            inverse_loss = (weight * per_row).sum() / weight.sum().clamp(min=1.0)
             self.inverse_opt.zero_grad(set_to_none=True)
             inverse_loss.backward()
             self.inverse_opt.step()
@@ -83,9 +129,22 @@ class SugarlAgent(DrqAgent):
 
 
 def build_sugarl(cfg, motor_dim, pixel_shape, capacity, device, rng):
+    """The paper's SUGARL (sensory_kind='fovea') or sugarl_camera (sensory_kind='camera')."""
+    on_fovea = pixel_shape[-1] == cfg.fovea.obs_size and pixel_shape[0] == cfg.fovea.frame_stack * (1 if cfg.fovea.grey else 3)
+    if (cfg.sensory_kind == "fovea") != on_fovea:
+        raise ValueError(f"sensory_kind={cfg.sensory_kind!r} does not match the env's frames {pixel_shape}: "
+                         "--method sugarl trains on the fovea, --method sugarl_camera moves the camera")
     return SugarlAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
 
 
-SUGARL_PRESETS: dict[str, dict[str, Any]] = {name: dict(p) for name, p in MF_JOINT_PRESETS.items()}
-SUGARL_PRESETS["small"] = {**SUGARL_PRESETS["small"], "inverse_hidden": 256}
-SUGARL_PRESETS["smoke"] = {**SUGARL_PRESETS["smoke"], "inverse_hidden": 32}
+def _fovea(preset: dict[str, Any]) -> dict[str, Any]:
+    """A SUGARL preset on the fovea: one frame per row (the env stacks), no sensory period."""
+    return {**preset, "sensory_kind": "fovea", "frame_stack": 1, "sensor_phase": False}
+
+
+SUGARL_CAMERA_PRESETS: dict[str, dict[str, Any]] = {name: {**p, "sensory_kind": "camera"} for name, p in MF_JOINT_PRESETS.items()}
+SUGARL_CAMERA_PRESETS["small"] = {**SUGARL_CAMERA_PRESETS["small"], "inverse_hidden": 256}
+SUGARL_CAMERA_PRESETS["smoke"] = {**SUGARL_CAMERA_PRESETS["smoke"], "inverse_hidden": 32}
+SUGARL_PRESETS: dict[str, dict[str, Any]] = {name: _fovea(p) for name, p in SUGARL_CAMERA_PRESETS.items()}
+# smoke renders a smaller frame (the same geometry scaled: fovea 30 of 48) so CI stays fast.
+SUGARL_PRESETS["smoke"] = {**SUGARL_PRESETS["smoke"], "fovea": {"obs_size": 48, "size": 30}}

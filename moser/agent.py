@@ -29,6 +29,9 @@ MODES = ("seed", "train", "eval")
 class MoserAgent:
     """Acting, learning and checkpointing for one MOSER run."""
 
+    metrics: tuple[str, ...] = ("actor_grad_norm", "imag_reward", "sensor_alpha_loss", "sensor_batch_reward")
+    """train.csv columns this agent reports beyond the trainer's own (moser/trainer.py)."""
+
     def __init__(self, cfg: MoserConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
                  device: torch.device, rng: np.random.Generator, active_camera: bool = True):
         self.cfg, self.motor_dim, self.device, self.rng = cfg, motor_dim, device, rng

@@ -209,6 +209,10 @@ class RunConfig:
     log_every_episodes: int = 1
     camera: CameraConfig = field(default_factory=CameraConfig)
 
+    def env_options(self, variant: str) -> dict[str, Any]:
+        """Extra make_env arguments a method's config gives its env variant (SUGARL: the fovea)."""
+        return {}
+
 
 @dataclass(frozen=True)
 class DreamerConfig(RunConfig):
@@ -242,7 +246,7 @@ PRECISIONS = ("auto", "fp32", "bf16")
 
 # Options added after runs already existed, with the value that computes what those runs did: a
 # saved config without the key resumes when the new config has exactly this value.
-ADDED_OPTIONS: dict[str, Any] = {"camera.d_min": None, "sensory.reward_baseline": 0.0}
+ADDED_OPTIONS: dict[str, Any] = {"camera.d_min": None, "sensory.reward_baseline": 0.0, "sensor_phase": False}
 
 _SMALL_MODEL = dict(cnn_depth=8, embed=256, deter=128, hidden=128, stoch=16, classes=16, reward_units=128)
 
@@ -449,6 +453,12 @@ def validate(cfg: RunConfig) -> None:
             if getattr(cfg.intrinsic, name) < 0:
                 raise ConfigError(f"intrinsic.{name} must be >= 0 (0 removes the term)")
     _validate_camera(cfg)
+    method_check = getattr(cfg, "check", None)
+    if callable(method_check):  # a method's own checks (e.g. SUGARL's fovea)
+        try:
+            method_check()
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
 
 
 def _validate_camera(cfg: RunConfig) -> None:

@@ -96,3 +96,52 @@ def describe(name: str, device: torch.device | str) -> str:
     else:
         why = f"auto: {device.type} {'with' if dtype else 'without'} native bf16"
     return f"{precision_name(dtype)} ({why})"
+
+
+EMULATED_BF16_SLOWDOWN = "about 18x slower"
+"""Measured: one paper-size MOSER update at 2 threads on a 2-core AMD EPYC with AVX2 only (no
+AVX-512, no AMX) took 181 s wall in bf16 against 10.1 s in fp32 (scripts/bench_moser.py's make_agent)."""
+MACHINE_FLAGS = ("avx2", "avx512f", "avx512_bf16", "amx_bf16")
+"""The CPU flags that decide how fast an update runs, recorded with every benchmark."""
+
+
+def emulated_bf16_warning(name: str, device: torch.device | str) -> str | None:
+    """One line when precision `name` asks for bf16 on a CPU that only emulates it; else None."""
+    device = torch.device(device)
+    if name != "bf16" or device.type != "cpu" or native_bf16(device):
+        return None
+    return (f"[precision] warning: precision=bf16 on a CPU without native bf16 (no {' or '.join(CPU_BF16_FLAGS)}): "
+            f"bf16 is emulated here and runs {EMULATED_BF16_SLOWDOWN} than fp32 (measured on an AVX2-only CPU); "
+            "precision=auto or precision=fp32 avoids it. Going ahead as asked.")
+
+
+def machine_info() -> dict:
+    """The machine a benchmark measured: CPU model, the flags that matter, cores and torch version."""
+    import os
+    import platform
+
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name") and ":" in line:
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu_model": model or platform.processor() or platform.machine(),
+            "cpu_flags": {flag: flag in cpu_flags() for flag in MACHINE_FLAGS},
+            "cpu_count": os.cpu_count(), "torch": torch.__version__, "platform": platform.platform(),
+            "native_bf16_cpu": native_bf16("cpu"),
+            "cuda_device": torch.cuda.get_device_name(0) if torch.cuda.is_available() else None}
+
+
+def bench_precisions(asked: list[str] | None, device: torch.device | str, log=print) -> tuple[str, ...]:
+    """The precisions a benchmark measures: the ones asked for; by default fp32, plus bf16 where it is
+    native (an emulated bf16 update can take minutes; ask for it with --precisions bf16)."""
+    if asked:
+        return tuple(asked)
+    if native_bf16(device):
+        return ("fp32", "bf16")
+    log(f"[bench] skipping bf16: this {torch.device(device).type} has no native bf16, so it would be emulated "
+        f"({EMULATED_BF16_SLOWDOWN}); give --precisions bf16 to measure it anyway")
+    return ("fp32",)

@@ -77,17 +77,33 @@ class CsvLog:
     """Append-only CSV with a fixed header, flushed after every row.
 
     New keys seen after the header was written are an error (the header is the schema), so
-    every row must be given all columns up front; missing values are written empty.
+    every row must be given all columns up front; missing values are written empty. A file whose
+    header lacks some of `columns` (a run resumed after a method declared more metrics) is
+    rewritten once with the old columns first and the new ones after, its rows kept, new cells empty.
     """
 
     def __init__(self, path: str | Path, columns: list[str]):
         self.path, self.columns = Path(path), list(columns)
         new = not self.path.exists() or self.path.stat().st_size == 0
+        if not new:
+            self.columns = self._widen(list(columns))
         self._fh = open(self.path, "a", newline="")
         self._writer = csv.DictWriter(self._fh, fieldnames=self.columns, extrasaction="raise")
         if new:
             self._writer.writeheader()
             self._fh.flush()
+
+    def _widen(self, columns: list[str]) -> list[str]:
+        with open(self.path, newline="") as fh:
+            rows = list(csv.reader(fh))
+        header = rows[0]
+        added = [c for c in columns if c not in header]
+        if added:
+            lines = [header + added] + [r + [""] * len(added) for r in rows[1:] if len(r) == len(header)]
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerows(lines)
+            atomic_write_bytes(self.path, buf.getvalue().encode())
+        return header + added
 
     def write(self, row: dict[str, Any]) -> None:
         unknown = set(row) - set(self.columns)

@@ -2,8 +2,8 @@
 
 It serves MOSER's sensory policy (moser/sensory_sac.py, on the 3-d camera state), the DrQ family's
 motor SAC (baselines/drq.py: a conv encoder trained by the critic, random-shift views, K/M
-averaging), MF-joint and SUGARL (a joint [motor, sensory] action; SUGARL's critic sums a motor and
-a sensory head) and the Fig. 1 state teacher. One update is: critic step, then (every
+averaging), MF-joint and SUGARL (a joint [motor, sensory] action; SUGARL's critic sums a motor head on
+(s, a^m) and a sensory head on (s, a^s), and its actor has one head per part) and the Fig. 1 state teacher. One update is: critic step, then (every
 `actor_update_every` critic steps) actor and temperature steps, then (every `target_update_every`)
 a Polyak step of the target critics and target encoder.
 
@@ -11,7 +11,7 @@ a Polyak step of the target critics and target encoder.
     critic  sum over twins (and over the M views of s) of mean (Q(s, a) - y)^2,  y averaged over K views of s'
     actor   mean(alpha * log pi(a|s) - min_twins Q(s, a)),  a ~ pi(.|s) reparameterised, features detached
     alpha   mean(alpha * (-log pi(a|s) - target_entropy))
-With several critic heads (SUGARL), each head takes its own min over the twins and Q is their sum.
+With an action split (SUGARL), each part's critic head takes its own min over the twins and Q is their sum.
 """
 from __future__ import annotations
 
@@ -35,20 +35,28 @@ def tanh_gaussian_log_prob(pre: torch.Tensor, mu: torch.Tensor, log_std: torch.T
 
 
 class SquashedGaussianActor(nn.Module):
-    """pi(a | s): tanh-squashed diagonal Gaussian, log-std bounded by tanh rescaling."""
+    """pi(a | s): tanh-squashed diagonal Gaussian, log-std bounded by tanh rescaling.
+
+    action_split: sizes of consecutive action parts, each with its own MLP head on the shared
+    input (SUGARL's ActiveActor: motor and sensory heads on one trunk); None: one MLP.
+    """
 
     def __init__(self, obs_dim: int, action_dim: int, hidden: int, log_std_min: float, log_std_max: float,
-                 layers: int = 2, autocast_dtype: torch.dtype | None = None):
+                 layers: int = 2, autocast_dtype: torch.dtype | None = None, action_split: tuple[int, ...] | None = None):
         super().__init__()
-        self.net = mlp(obs_dim, hidden, layers, 2 * action_dim, act=nn.ReLU)
+        if action_split is None:
+            self.net = mlp(obs_dim, hidden, layers, 2 * action_dim, act=nn.ReLU)
+        else:
+            self.heads = nn.ModuleList(mlp(obs_dim, hidden, layers, 2 * d, act=nn.ReLU) for d in action_split)
         self.log_std_min, self.log_std_max = log_std_min, log_std_max
         self.autocast_dtype = autocast_dtype
         """torch.bfloat16: the MLP runs under autocast and its output is cast back to fp32."""
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         with autocast(obs.device, self.autocast_dtype):
-            out = self.net(obs)
-        mu, raw = upcast(out).chunk(2, -1)
+            outs = [self.net(obs)] if hasattr(self, "net") else [head(obs) for head in self.heads]
+        parts = [upcast(out).chunk(2, -1) for out in outs]
+        mu, raw = torch.cat([m for m, _ in parts], -1), torch.cat([r for _, r in parts], -1)
         log_std = self.log_std_min + 0.5 * (self.log_std_max - self.log_std_min) * (torch.tanh(raw) + 1)
         return mu, log_std
 
@@ -58,6 +66,20 @@ class SquashedGaussianActor(nn.Module):
         noise = torch.randn(mu.shape, device=mu.device, dtype=mu.dtype, generator=generator)
         pre = mu + log_std.exp() * noise
         return torch.tanh(pre), tanh_gaussian_log_prob(pre, mu, log_std)
+
+
+class PartwiseCritic(nn.Module):
+    """Q(s, a) as one output per action part, each from its own MLP on (s, that part only):
+    SUGARL's motor head Q_m(z, a^m) and sensory head Q_s(z, a^s). Output (B, parts)."""
+
+    def __init__(self, obs_dim: int, action_split: tuple[int, ...], hidden: int, layers: int):
+        super().__init__()
+        self.bounds = [sum(action_split[:i]) for i in range(len(action_split) + 1)]
+        self.parts = nn.ModuleList(mlp(obs_dim + d, hidden, layers, 1, act=nn.ReLU) for d in action_split)
+
+    def forward(self, feat: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return torch.cat([net(torch.cat([feat, action[..., lo:hi]], -1))
+                          for net, lo, hi in zip(self.parts, self.bounds, self.bounds[1:])], -1)
 
 
 def _mse(pred: torch.Tensor, target: torch.Tensor, weight: torch.Tensor | None) -> torch.Tensor:
@@ -71,24 +93,33 @@ class SAC(nn.Module):
 
     encoder: optional module obs -> (B, obs_dim) features; the critic loss trains it, the actor
     sees its output detached, and a Polyak-averaged copy feeds the target critics (DrQ).
-    q_heads: critic outputs summed into Q; each head takes its own min over the twins (SUGARL).
+    action_split: sizes of consecutive action parts (SUGARL: (motor, sensory)). Each part has its
+    own critic MLP on (s, that part) and its own actor head; Q is the sum over parts of each part's
+    min over the twins. None: one critic MLP on (s, a) and one actor MLP.
     autocast_dtype: torch.bfloat16 runs the encoder, critics and actor under autocast
     (moser/precision.py) and casts their outputs to fp32, so targets, losses, log-probabilities
     and the temperature stay fp32; None (the default) is plain fp32.
     """
 
     def __init__(self, obs_dim: int, action_dim: int, cfg: SacConfig, encoder: nn.Module | None = None,
-                 q_heads: int = 1, device: str | torch.device = "cpu", autocast_dtype: torch.dtype | None = None):
+                 action_split: tuple[int, ...] | None = None, device: str | torch.device = "cpu",
+                 autocast_dtype: torch.dtype | None = None):
         super().__init__()
-        self.cfg, self.action_dim, self.q_heads = cfg, action_dim, q_heads
+        if action_split is not None and (sum(action_split) != action_dim or min(action_split) < 1):
+            raise ValueError(f"action_split {action_split} must be positive sizes summing to action_dim {action_dim}")
+        self.cfg, self.action_dim, self.action_split = cfg, action_dim, action_split
         self.autocast_dtype = autocast_dtype
         self.target_entropy = -float(action_dim) if cfg.target_entropy is None else float(cfg.target_entropy)
         self.encoder = encoder
         self.encoder_target = copy.deepcopy(encoder) if encoder is not None else None
         self.actor = SquashedGaussianActor(obs_dim, action_dim, cfg.hidden, cfg.log_std_min, cfg.log_std_max, cfg.layers,
-                                           autocast_dtype)
-        self.q1, self.q2, self.q1_target, self.q2_target = (
-            mlp(obs_dim + action_dim, cfg.hidden, cfg.layers, q_heads, act=nn.ReLU) for _ in range(4))
+                                           autocast_dtype, action_split)
+        if action_split is None:
+            self.q1, self.q2, self.q1_target, self.q2_target = (
+                mlp(obs_dim + action_dim, cfg.hidden, cfg.layers, 1, act=nn.ReLU) for _ in range(4))
+        else:
+            self.q1, self.q2, self.q1_target, self.q2_target = (
+                PartwiseCritic(obs_dim, action_split, cfg.hidden, cfg.layers) for _ in range(4))
         self.q1_target.load_state_dict(self.q1.state_dict())
         self.q2_target.load_state_dict(self.q2.state_dict())
         self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.init_alpha)))
@@ -116,11 +147,16 @@ class SAC(nn.Module):
         with autocast(self.device, self.autocast_dtype):
             return upcast(net(x))
 
+    def q_parts(self, net: nn.Module, feat: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """One critic's outputs (B, parts), fp32: a part's head sees only its own action part."""
+        with autocast(self.device, self.autocast_dtype):
+            out = net(feat, action) if self.action_split is not None else net(torch.cat([feat, action], -1))
+        return upcast(out)
+
     def q_value(self, feat: torch.Tensor, action: torch.Tensor, target: bool = False) -> torch.Tensor:
-        """Q(s, a): per head the min over the twins, summed over heads."""
-        sa = torch.cat([feat, action], -1)
+        """Q(s, a): per part the min over the twins, summed over parts."""
         nets = (self.q1_target, self.q2_target) if target else (self.q1, self.q2)
-        return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)
+        return torch.min(self.q_parts(nets[0], feat, action), self.q_parts(nets[1], feat, action)).sum(-1)
 
     @torch.no_grad()
     def act(self, obs, deterministic: bool = False, generator: torch.Generator | None = None) -> torch.Tensor:
@@ -148,9 +184,9 @@ class SAC(nn.Module):
         weight = batch.get("weight")
         loss = 0.0
         for obs in obs_views:
-            sa = torch.cat([self.features(obs), batch["action"]], -1)
+            feat = self.features(obs)
             for q in (self.q1, self.q2):
-                loss = loss + _mse(self._run(q, sa).sum(-1), target, weight)
+                loss = loss + _mse(self.q_parts(q, feat, batch["action"]).sum(-1), target, weight)
         return loss
 
     @torch.enable_grad()  # callers may act under no_grad

@@ -103,16 +103,22 @@ class Trainer:
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         self.device = resolve_device(cfg.device)
+        from moser.precision import emulated_bf16_warning
+
+        warning = emulated_bf16_warning(cfg.precision, self.device)
+        if warning:
+            print(warning, flush=True)
         env_kwargs: dict[str, Any] = dict(render_quality=cfg.render_quality)
         if env_variant == "active":  # camera.pose, if given, is the start pose
             env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds,
                               camera_pose=cfg.camera.pose, d_min=cfg.camera.d_min)
-        elif env_variant == "fixed":
+        elif env_variant in ("fixed", "fovea"):
             if cfg.camera.d_min is not None:
                 raise ValueError("camera.d_min is a floor for the moving camera; a fixed view has none")
             env_kwargs.update(camera=cfg.camera.mjcf, camera_pose=cfg.camera.pose)
         elif cfg.camera.mjcf is not None or cfg.camera.pose is not None or cfg.camera.d_min is not None:
             raise ValueError(f"camera.mjcf / camera.pose do not apply to the {env_variant!r} variant (its views are the task's)")
+        env_kwargs.update(cfg.env_options(env_variant))
         self.env = make_env(cfg.task, env_variant, seed=cfg.seed, **env_kwargs)
         self.eval_env = make_env(cfg.task, env_variant, seed=cfg.seed + 10_000, **env_kwargs)
         self.action_repeat = self.env.task.action_repeat
@@ -123,7 +129,9 @@ class Trainer:
         self.agent = make_agent(cfg, self.env.motor_dim, pixel_shape, capacity, self.device, self.rng)
         self.counters = Counters()
         self._resume()
-        self.train_log = CsvLog(self.run_dir / "train.csv", TRAIN_COLUMNS)
+        # train.csv: the trainer's columns, then the metrics the agent declares (no whitelist).
+        self.train_columns = TRAIN_COLUMNS + [m for m in getattr(self.agent, "metrics", ()) if m not in TRAIN_COLUMNS]
+        self.train_log = CsvLog(self.run_dir / "train.csv", self.train_columns)
         self.eval_log = CsvLog(self.run_dir / "eval.csv", EVAL_COLUMNS)
 
     # ----- run directory ----------------------------------------------------------------------
@@ -266,14 +274,22 @@ class Trainer:
         row = {"step": c.env_steps, "episode": c.episodes, "return": ep_return, "length": length,
                "camera_d": pose[0], "camera_az": pose[1], "camera_el": pose[2], "updates": agent.updates,
                "steps_per_s": length * self.action_repeat / max(1e-9, time.time() - t0), "wall_s": c.wall_s}
-        row.update({k: v / n_train for k, v in train_stats.items() if k in TRAIN_COLUMNS})
-        row.update({k: v for k, v in sensory_stats.items() if k in TRAIN_COLUMNS})
+        self._check_metrics(agent, train_stats, sensory_stats)
+        row.update({k: v / n_train for k, v in train_stats.items()})
+        row.update(sensory_stats)
         self.train_log.write(row)
         if c.episodes % cfg.log_every_episodes == 0:
             eta = max(0, cfg.total_env_steps - c.env_steps) / max(1e-9, row["steps_per_s"])
             self._log(f"| train | step {c.env_steps:>8,} | ep {c.episodes:>4} | R {ep_return:8.1f} | "
                       f"{self._camera_text(pose)} | upd {agent.updates:>6} | "
                       f"{row['steps_per_s']:6.1f} env steps/s | ETA {eta / 60:6.1f} min")
+
+    def _check_metrics(self, agent, *reported: dict) -> None:
+        """Every metric an agent reports has a train.csv column (none is dropped without a word)."""
+        undeclared = sorted(set().union(*reported) - set(self.train_columns))
+        if undeclared:
+            raise RuntimeError(f"{type(agent).__name__} reported metrics {undeclared} that train.csv has no column for; "
+                               f"declare them in its `metrics` tuple")
 
     def _evaluate(self, start_wall: float) -> None:
         """`eval_episodes` deterministic episodes on a separate env with the sensory policy acting."""

@@ -26,7 +26,7 @@ class MethodSpec:
     colour: str
     """Matplotlib colour of the method in every figure."""
     env_variant: str
-    """Camera variant of moser.envs.make_env the method trains on: active, fixed or multiview."""
+    """Camera variant of moser.envs.make_env the method trains on: active, fixed, multiview or fovea."""
     config: str
     """'module:Class' of the method's config (a moser.config.RunConfig subclass)."""
     presets: str
@@ -71,10 +71,16 @@ METHODS: dict[str, MethodSpec] = {
         config="baselines.drq:DrqConfig", presets="baselines.drq:DRQ_PRESETS", agent="baselines.drq:build_drq",
         paper_section="§5.1, Table 1, Fig. 7", description="DrQ on two fixed views stacked as 6 channels"),
     "sugarl": MethodSpec(
-        name="sugarl", label="SUGARL", colour="#ff7f0e", env_variant="active",
+        name="sugarl", label="SUGARL", colour="#ff7f0e", env_variant="fovea",
         config="baselines.sugarl:SugarlConfig", presets="baselines.sugarl:SUGARL_PRESETS",
         agent="baselines.sugarl:build_sugarl", paper_section="§5.1, Table 1",
-        description="DrQ + SUGARL's sensorimotor reward and joint motor/sensory critic; its sensory action moves the camera"),
+        description="SUGARL as the paper runs it: a fovea moved over the fixed camera's frame, sensorimotor reward, "
+                    "motor and sensory heads"),
+    "sugarl_camera": MethodSpec(
+        name="sugarl_camera", label="SUGARL-camera (ours)", colour="#bcbd22", env_variant="active",
+        config="baselines.sugarl:SugarlConfig", presets="baselines.sugarl:SUGARL_CAMERA_PRESETS",
+        agent="baselines.sugarl:build_sugarl", paper_section="not in the paper (this project's adaptation)",
+        description="this project's adaptation, not the paper's: SUGARL whose sensory action moves MOSER's camera"),
 }
 
 

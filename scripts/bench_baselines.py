@@ -78,11 +78,12 @@ def main() -> None:
         times: dict[tuple[str, str], list[float]] = {key: [] for key in built}
         for _, _, agent in built.values():
             agent.train(1)  # warm-up (first-call allocations)
-        for _ in range(args.updates):  # interleaved repetitions: load changes hit every method alike
+        for rep in range(args.updates):  # interleaved repetitions: load changes hit every method alike
             for key, (_, _, agent) in built.items():
                 t = time.perf_counter()
                 agent.train(1)
                 times[key].append(time.perf_counter() - t)
+            print(f"[bench] {preset}: timed repetition {rep + 1}/{args.updates} of {len(built)} agents", flush=True)
         for (m, prec), (cfg, env, _) in built.items():
             key = (m, prec)
             per_update = statistics.median(times[key])
@@ -100,8 +101,9 @@ def main() -> None:
                   flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"machine": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
-            "load_avg": os.getloadavg(), "torch": torch.__version__, "time": time.strftime("%Y-%m-%d %H:%M")}
+    from moser.precision import machine_info
+
+    meta = {**machine_info(), "load_avg": os.getloadavg(), "time": time.strftime("%Y-%m-%d %H:%M")}
     out.write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
     print(f"wrote {out}")
 

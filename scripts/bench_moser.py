@@ -90,6 +90,7 @@ def time_updates(agents: dict, updates: int, device: torch.device) -> tuple[dict
             _sync(device)
             wall[name].append(time.perf_counter() - t0)
             cpu[name].append(time.process_time() - c0)
+            print(f"[bench]   {name} update {len(wall[name])}/{updates}: {wall[name][-1]:.3f} s", flush=True)
     return wall, cpu
 
 
@@ -155,7 +156,8 @@ def bench_preset(preset: str, updates: int, device: torch.device, precisions: tu
 def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: str = "results/bench/moser.json") -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--presets", nargs="+", default=["paper", "small"])
-    p.add_argument("--precisions", nargs="+", default=["fp32", "bf16"], choices=["fp32", "bf16", "auto"])
+    p.add_argument("--precisions", nargs="+", default=None, choices=["fp32", "bf16", "auto"],
+                   help="default: fp32, and bf16 where the device has it natively (emulated bf16 is skipped)")
     p.add_argument("--updates", type=int, default=3, help="timed updates per precision (after one warm-up; 0: collection only)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (0: torch's default)")
     p.add_argument("--collect-steps", type=int, default=200, help="agent steps of collection per preset (0: skip)")
@@ -164,19 +166,23 @@ def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: s
     device = torch.device(device_kind)
     if args.threads:
         torch.set_num_threads(args.threads)
-    from moser.precision import cpu_flags, native_bf16
+    from moser.precision import bench_precisions, cpu_flags, machine_info, native_bf16
 
-    meta = {"machine": platform.platform(), "cpu_count": os.cpu_count(), "torch": torch.__version__,
+    precisions = bench_precisions(args.precisions, device, log=lambda text: print(text, flush=True))
+    meta = {**machine_info(), "machine": platform.platform(), "cpu_count": os.cpu_count(), "torch": torch.__version__,
             "threads": torch.get_num_threads(), "device": str(device),
             "cuda_device": torch.cuda.get_device_name(0) if device.type == "cuda" else None,
             "cpu_bf16_flags": sorted(f for f in cpu_flags() if "bf16" in f or f.startswith("amx")),
             "native_bf16": native_bf16(device), "load_average_at_start": os.getloadavg(),
             "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY"), "GOMP_SPINCOUNT": os.environ.get("GOMP_SPINCOUNT"),
             "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
-    print(f"[bench] {meta['device']} {meta['cuda_device'] or ''} threads {meta['threads']} load {meta['load_average_at_start']}", flush=True)
+    print(f"[bench] {meta['cpu_model']} ({', '.join(f for f, on in meta['cpu_flags'].items() if on) or 'no avx2'}) "
+          f"{meta['device']} {meta['cuda_device'] or ''} threads {meta['threads']} load {meta['load_average_at_start']}", flush=True)
     rows = []
     for preset in args.presets:
-        row = bench_preset(preset, args.updates, device, tuple(args.precisions)) if args.updates else {"preset": preset}
+        print(f"[bench] {preset}: {', '.join(precisions)} x {args.updates} timed updates"
+              + (", then collection" if args.collect_steps else ""), flush=True)
+        row = bench_preset(preset, args.updates, device, precisions) if args.updates else {"preset": preset}
         if args.collect_steps and device.type == "cpu":
             row["collection"] = collection(preset, args.collect_steps)
             if row["collection"]["render_quality"] == "paper":

@@ -59,7 +59,12 @@ PR = "tests/test_precision.py::test_drq_sac_bf16_matches_fp32"
 VM = "tests/test_viewmap.py::test_sensory_replay_reward_structure_by_hand tests/test_viewmap.py::test_rank_agreement_with_mine_by_hand"
 P1K = "tests/test_envs.py::test_paper_1k_is_the_paper_scene_with_a_smaller_shadow_map"
 FST = "tests/test_envs.py::test_fast_is_the_paper_scene_without_shadows_or_reflections"
-DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_joint_critic_heads"
+HS = "tests/test_baselines_drq.py::test_a_head_never_sees_the_other_part_of_the_action tests/test_baselines_drq.py::test_sugarl_agents_are_built_with_split_heads"
+PH = "tests/test_baselines_drq.py::test_joint_camera_methods_store_and_see_the_sensory_phase"
+INV = "tests/test_baselines_drq.py::test_sugarl_inverse_loss_ignores_episode_start_rows"
+INIT = "tests/test_baselines_drq.py::test_drq_linear_layers_start_orthogonal_with_zero_bias"
+FV = "tests/test_envs_fovea.py"
+DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_per_part_critic_heads"
 
 MUTANTS: list[M] = [
     # --- lambda-returns (motor.py)
@@ -68,7 +73,7 @@ MUTANTS: list[M] = [
     M("lambda_not_reversed", "moser/motor.py", "return torch.stack(out[::-1])", "return torch.stack(out)", RS, "returns left in reversed time order"),
     # --- SAC (sac.py; the sensory policy is moser.sensory_sac.SensorySAC on top of it)
     M("sac_no_entropy_target", "moser/sac.py", " - self.log_alpha.exp() * next_logp", "", RS, "entropy term dropped from the soft target"),
-    M("sac_max_twins", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa))", "return torch.max(self._run(nets[0], sa), self._run(nets[1], sa))", RS, "max of twin critics instead of min"),
+    M("sac_max_twins", "moser/sac.py", "return torch.min(self.q_parts(nets[0], feat, action), self.q_parts(nets[1], feat, action))", "return torch.max(self.q_parts(nets[0], feat, action), self.q_parts(nets[1], feat, action))", RS, "max of twin critics instead of min"),
     M("sac_not_done_ignored", "moser/sac.py", "reward + not_done * self.cfg.gamma *", "reward + self.cfg.gamma *", RS, "terminals bootstrap anyway"),
     M("sac_alpha_sign", "moser/sac.py", "(-logp.detach() - self.target_entropy)", "(logp.detach() + self.target_entropy)", RS, "temperature loss sign flipped"),
     M("sac_polyak_reversed", "moser/sac.py", "tp.lerp_(p, self.cfg.tau)", "tp.lerp_(p, 1 - self.cfg.tau)", RS, "Polyak with 1-tau"),
@@ -128,6 +133,19 @@ MUTANTS: list[M] = [
     M("drq_k_not_averaged", "moser/sac.py", "return torch.stack(targets).mean(0)", "return targets[0]", DQ, "soft target from the first of the K views only"),
     M("drq_m_first_view_only", "moser/sac.py", "for obs in obs_views:", "for obs in obs_views[:1]:", DQ, "critic loss on the first of the M views only"),
     M("drq_stack_no_padding", "baselines/drq.py", "for i in range(1, L):", "for i in range(2, L):", DQ, "frame stacks reach into the previous episode"),
+    M("heads_see_whole_action", "moser/sac.py", "torch.cat([feat, action[..., lo:hi]], -1)", "torch.cat([feat, action], -1)[..., : feat.shape[-1] + hi - lo]", HS, "a critic head sees the other part of the action"),
+    M("actor_heads_mixed", "moser/sac.py", "mu, raw = torch.cat([m for m, _ in parts], -1), torch.cat([r for _, r in parts], -1)", "mu, raw = torch.cat(outs, -1).float().chunk(2, -1)", HS, "the heads' means and log-stds mixed across parts"),
+    M("sugarl_unsplit", "baselines/sugarl.py", "rng, split_heads=True)", "rng, split_heads=False)", HS, "SUGARL built with one critic MLP on the whole action"),
+    M("phase_off_by_one", "baselines/drq.py", "self.phase(self._t), obs[\"camera\"])", "self.phase(self._t - 1), obs[\"camera\"])", PH, "the stored phase is the previous state's"),
+    M("phase_not_seen", "baselines/drq.py", "return np.concatenate([camera, phase[..., :2]], -1) if self.cfg.sensor_phase else camera", "return np.concatenate([camera, 0 * phase[..., :2]], -1) if self.cfg.sensor_phase else camera", PH, "the critic never sees the phase"),
+    M("inverse_loss_unweighted", "baselines/sugarl.py", "inverse_loss = (weight * per_row).sum() / weight.sum().clamp(min=1.0)", "inverse_loss = per_row.mean()", INV, "the inverse model trains on episode-start rows"),
+    M("drq_default_init", "baselines/drq.py", "        drq_weight_init(self.sac)  #", "        pass  #", INIT, "DrQ keeps torch's default init"),
+    M("fovea_threshold_inclusive", "moser/envs/fovea.py", "np.where(a > 0.5, 1, np.where(a < -0.5, -1, 0))", "np.where(a >= 0.5, 1, np.where(a <= -0.5, -1, 0))", FV, "a^s = 0.5 already moves the fovea"),
+    M("fovea_axes_swapped", "moser/envs/fovea.py", "out[..., r:r + fov_size, c:c + fov_size] = frames[..., r:r + fov_size, c:c + fov_size]", "out[..., c:c + fov_size, r:r + fov_size] = frames[..., c:c + fov_size, r:r + fov_size]", FV, "the mask puts rows and columns the other way round"),
+    M("fovea_step_full_room", "moser/envs/fovea.py", "step = room // RELATIVE_STEPS", "step = room // 2", FV, "relative moves of half the room"),
+    M("fovea_pvm_last_only", "moser/envs/fovea.py", "np.maximum.reduce(list(self._pvm))", "self._pvm[-1]", FV, "no persistence of vision: only this step's masked stack"),
+    M("fovea_stack_filled_with_first", "moser/envs/fovea.py", "blank = np.zeros_like(self._frame(obs[\"pixels\"]))", "blank = self._frame(obs[\"pixels\"])", FV, "the stack starts with copies of the first frame (active-gym: zeros)"),
+    M("fovea_grey_rgb_order", "moser/envs/fovea.py", "np.array([0.114, 0.587, 0.299])", "np.array([0.299, 0.587, 0.114])", FV, "the usual RGB grey, not SUGARL's BGR2GRAY-on-RGB"),
     M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),
     # --- results and figures (reproduce/figures)
     M("table_std_population", "reproduce/figures/common.py", "arr.std(ddof=1)", "arr.std(ddof=0)", PL, "tables use the population std"),
@@ -142,13 +160,13 @@ MUTANTS: list[M] = [
     M("replay_corr_not_demeaned", "reproduce/sensory_replay.py", "p_res = (pose - pose.mean(1, keepdims=True)).reshape(n, -1)", "p_res = pose.reshape(n, -1)", VM, "within-episode correlation mixes in the camera's drift"),
     M("rank_reversed", "reproduce/viewmap.py", "rho[t] = float(\"nan\") if constant else float(spearmanr(values, mine).statistic)", "rho[t] = float(\"nan\") if constant else -float(spearmanr(values, mine).statistic)", VM, "viewmap's rank agreement with MINE reversed"),
     M("sac_bf16_outputs", "moser/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
-    M("sac_bf16_ignored", "moser/sac.py", "q_heads\n        self.autocast_dtype = autocast_dtype\n", "q_heads\n        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
+    M("sac_bf16_ignored", "moser/sac.py", "action_split\n        self.autocast_dtype = autocast_dtype\n", "action_split\n        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
     # --- rendering (envs/camera.py)
     M("paper1k_not_applied", "moser/envs/camera.py", "model.vis.quality.shadowsize = min(asked, PAPER_1K_SHADOW)", "pass", P1K, "'paper-1k' renders the full shadow map"),
     M("paper1k_model_changed", "moser/envs/camera.py", "        model.vis.quality.shadowsize = asked\n", "        pass\n", P1K, "'paper-1k' shrinks the shadow map of every later renderer of the model"),
     M("fast_keeps_shadows", "moser/envs/camera.py", "        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0\n", "        pass\n", FST, "'fast' still draws the shadow pass"),
     M("fast_keeps_reflections", "moser/envs/camera.py", "        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0\n", "        pass\n", FST, "'fast' still draws the reflection pass"),
-    M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self._run(nets[0], sa), self._run(nets[1], sa)).sum(-1)", "return torch.min(self._run(nets[0], sa).sum(-1), self._run(nets[1], sa).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
+    M("joint_critic_min_of_sums", "moser/sac.py", "return torch.min(self.q_parts(nets[0], feat, action), self.q_parts(nets[1], feat, action)).sum(-1)", "return torch.min(self.q_parts(nets[0], feat, action).sum(-1), self.q_parts(nets[1], feat, action).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
 ]
 
 

@@ -50,6 +50,13 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
     evals = rows(run / "eval.csv")
     assert [int(r["step"]) for r in evals] == [0, 1000, 2000] and all(np.isfinite(float(r["return"])) for r in evals)
     assert int(rows(run / "train.csv")[-1]["updates"]) > 0
+    if method.startswith("sugarl"):  # an agent's declared metric reaches train.csv
+        assert float(rows(run / "train.csv")[-1]["inverse_loss"]) > 0
+    if METHODS[method].env_variant == "fovea":
+        chunk = sorted((run / "replay").glob("chunk_*.npz"))[0]
+        with np.load(chunk) as data:
+            assert data["pixels"].shape[1:] == (3, 48, 48)  # the fovea's PVM stack of 3 grey frames (smoke size)
+        assert "| cam fovea 30px on mjcf camera 0 |" in out
     if METHODS[method].env_variant == "active":  # the sensory policy moves the camera in evaluation
         assert any(abs(float(r["final_camera_d"]) - 3.0) > 1e-3 for r in evals)
     if METHODS[method].env_variant == "multiview":
@@ -85,7 +92,7 @@ def test_bad_method_and_bad_pose_are_refused(tmp_path: Path, capsys):
                        "camera.pose=50,90,-45"]) == 2
     assert "outside the bounds" in capsys.readouterr().err
     assert train_main(["--method", "dreamerv2", "--preset", "turbo", "--run-dir", str(tmp_path / "c")]) == 2
-    assert "dreamerv2-official" in capsys.readouterr().err
+    assert "dreamerv2-sizes" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="not both"):
         method_config("dreamerv2", "smoke", ["camera.mjcf=1", "camera.pose=3,90,-45"])
 
@@ -100,3 +107,28 @@ def test_camera_from_a_finished_moser_run(tmp_path: Path):
     (source / "DONE").write_text("10000\n")
     cfg = method_config("dreamerv2", "smoke", [f"camera.from_run={source}"])
     assert cfg.camera.pose == (1.75, 93.5, -52.25)  # the final evaluation's camera
+
+
+def test_train_csv_widens_for_newly_declared_metrics_and_refuses_undeclared_ones(tmp_path: Path):
+    """A run resumed after its agent declared more metrics keeps every row under a wider header;
+    a metric no column is declared for stops the run with a message naming it."""
+    from moser.rundir import CsvLog
+
+    path = tmp_path / "train.csv"
+    log = CsvLog(path, ["step", "return"])
+    log.write({"step": 1, "return": 2.5})
+    log.close()
+    log = CsvLog(path, ["step", "return", "inverse_loss"])
+    log.write({"step": 2, "return": 3.0, "inverse_loss": 0.25})
+    log.close()
+    assert path.read_text().splitlines() == ["step,return,inverse_loss", "1,2.5,", "2,3,0.25"]
+
+    from moser.trainer import Trainer
+
+    class Loud:  # the trainer's row assembly, with an agent reporting an undeclared metric
+        updates, metrics = 0, ()
+
+    trainer = Trainer.__new__(Trainer)
+    trainer.train_columns = ["step"]
+    with pytest.raises(RuntimeError, match=r"\['foo'\].*metrics"):
+        trainer._check_metrics(Loud(), {"foo": 1.0}, {})

@@ -102,18 +102,117 @@ def test_frame_stacks_repeat_the_first_frame_of_an_episode():
         assert np.all(batch["action"][i] == t) and batch["weight"][i] == 1
 
 
-def test_sugarl_reward_and_joint_critic_heads():
+def test_sugarl_reward_and_per_part_critic_heads():
     motor = torch.tensor([[0.5, -0.25], [1.0, 0.0]])
     assert torch.equal(sugarl_reward(motor.clone(), motor), torch.zeros(2))  # a perfect inverse model: no penalty
     off = motor + torch.tensor([[0.1, 0.3], [0.0, -0.2]])
     assert sugarl_reward(off, motor).tolist() == pytest.approx([-(0.01 + 0.09) / 2, -0.04 / 2])
     torch.manual_seed(0)
-    sac = SAC(3, 2, SacConfig(hidden=8), q_heads=2)
-    feat, action = torch.randn(5, 3), torch.rand(5, 2)
-    sa = torch.cat([feat, action], -1)
-    q1, q2 = sac.q1(sa), sac.q2(sa)  # (5, 2): motor and sensory heads
-    expected = torch.min(q1[:, 0], q2[:, 0]) + torch.min(q1[:, 1], q2[:, 1])
+    sac = SAC(3, 5, SacConfig(hidden=8), action_split=(2, 3))
+    feat, action = torch.randn(5, 3), torch.rand(5, 5)
+    # Each head is its own MLP on (s, its own action part): Q_m(s, a^m), Q_s(s, a^s).
+    qm = [net.parts[0](torch.cat([feat, action[:, :2]], -1))[:, 0] for net in (sac.q1, sac.q2)]
+    qs = [net.parts[1](torch.cat([feat, action[:, 2:]], -1))[:, 0] for net in (sac.q1, sac.q2)]
+    expected = torch.min(qm[0], qm[1]) + torch.min(qs[0], qs[1])
     assert torch.allclose(sac.q_value(feat, action), expected)
+
+
+def test_a_head_never_sees_the_other_part_of_the_action():
+    torch.manual_seed(1)
+    sac = SAC(4, 5, SacConfig(hidden=16), action_split=(2, 3))
+    feat, action = torch.randn(6, 4), torch.rand(6, 5) * 2 - 1
+    sensory_moved, motor_moved = action.clone(), action.clone()
+    sensory_moved[:, 2:] = -sensory_moved[:, 2:]
+    motor_moved[:, :2] = -motor_moved[:, :2]
+    for net in (sac.q1, sac.q2, sac.q1_target, sac.q2_target):
+        base = sac.q_parts(net, feat, action)
+        after_s, after_m = sac.q_parts(net, feat, sensory_moved), sac.q_parts(net, feat, motor_moved)
+        assert torch.equal(after_s[:, 0], base[:, 0]) and not torch.allclose(after_s[:, 1], base[:, 1])
+        assert torch.equal(after_m[:, 1], base[:, 1]) and not torch.allclose(after_m[:, 0], base[:, 0])
+    # The actor: changing the sensory head's weights moves only the sensory mean and std.
+    mu, log_std = sac.actor(feat)
+    with torch.no_grad():
+        for p in sac.actor.heads[1].parameters():
+            p.add_(0.5)
+    mu2, log_std2 = sac.actor(feat)
+    assert torch.equal(mu2[:, :2], mu[:, :2]) and torch.equal(log_std2[:, :2], log_std[:, :2])
+    assert not torch.allclose(mu2[:, 2:], mu[:, 2:])
+
+
+@pytest.mark.parametrize("method, sensor_dim", [("sugarl", 2), ("sugarl_camera", 3)])
+def test_sugarl_agents_are_built_with_split_heads(method, sensor_dim):
+    from baselines.sugarl import build_sugarl
+
+    cfg = method_config(method, "smoke")
+    shape = (3, cfg.fovea.obs_size, cfg.fovea.obs_size) if method == "sugarl" else (3, 64, 64)
+    agent = build_sugarl(cfg, 6, shape, 50, torch.device("cpu"), np.random.default_rng(0))
+    assert agent.sac.action_split == (6, sensor_dim) and len(agent.sac.q1.parts) == 2
+    assert agent.encoder.out_dim == cfg.feature_dim + (5 if method == "sugarl_camera" else 0)  # c and the phase
+
+
+def test_drq_linear_layers_start_orthogonal_with_zero_bias():
+    cfg = method_config("drq", "smoke")
+    agent = DrqAgent(cfg, 6, (3, 64, 64), 50, torch.device("cpu"), np.random.default_rng(0))
+    linears = [m for m in agent.sac.modules() if isinstance(m, torch.nn.Linear)]
+    assert len(linears) >= 7  # encoder head, actor, twin critics and their targets
+    for m in linears:
+        w = m.weight.detach()
+        gram = w @ w.T if w.shape[0] <= w.shape[1] else w.T @ w  # orthonormal rows or columns
+        assert torch.allclose(gram, torch.eye(gram.shape[0]), atol=1e-4) and torch.all(m.bias == 0)
+    assert all(torch.equal(a, b) for a, b in zip(agent.sac.q1.parameters(), agent.sac.q1_target.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(agent.encoder.parameters(), agent.sac.encoder_target.parameters()))
+
+
+def test_joint_camera_methods_store_and_see_the_sensory_phase():
+    """MF-joint: row t of the replay stores [t mod k == 0, (t mod k) / k] of its state, and a sampled
+    transition's s and s' carry the phases of rows t-1 and t (k = 5, by hand)."""
+    cfg = method_config("mf_joint", "smoke", ["sensor_every=5"])
+    agent = DrqAgent(cfg, 6, (3, 64, 64), 100, torch.device("cpu"), np.random.default_rng(0))
+    k = agent.sensor_every
+    assert k == 5
+    obs = {"pixels": np.zeros((3, 64, 64), np.uint8), "camera": np.full(3, 0.5, np.float32)}
+    agent.begin_episode(obs, training=True)
+    for t in range(12):
+        agent.act(obs, sensor_due=(t % k == 0), mode="seed")
+        agent.observe(obs, np.zeros(9, np.float32), 0.0, {}, training=True)
+    stored = agent.replay.condition[:13]
+    assert stored[:, 0].tolist() == [1.0 if t % 5 == 0 else 0.0 for t in range(13)]
+    assert stored[:, 1].tolist() == pytest.approx([(t % 5) / 5 for t in range(13)])
+    agent.rng = np.random.default_rng(7)
+    batch = agent.sample_transitions(16)
+    for cam, nxt in zip(batch["camera"], batch["next_camera"]):
+        assert cam.shape == (5,) and np.allclose(cam[:3], 0.5)
+        phase_s, phase_next = round(cam[4] * 5), round(nxt[4] * 5)
+        assert phase_s == (phase_next - 1) % 5  # s is one step before s'
+        assert cam[3] == float(phase_s == 0) and nxt[3] == float(phase_next == 0)
+    assert len({round(c[4] * 5) for c in batch["camera"]}) > 1  # several phases were drawn
+    with pytest.raises(RuntimeError, match="out of step"):
+        agent.act(obs, sensor_due=True, mode="seed")  # agent step 12: 12 mod 5 != 0
+
+
+def test_sugarl_inverse_loss_ignores_episode_start_rows():
+    from baselines.sugarl import build_sugarl
+
+    cfg = method_config("sugarl_camera", "smoke")
+    agent = build_sugarl(cfg, 2, (3, 64, 64), 50, torch.device("cpu"), np.random.default_rng(0))
+    seen = {}
+    real_update = agent.sac.update
+    agent.sac.update = lambda batch, o, n: seen.setdefault("batch", batch) and real_update(batch, o, n)
+    B = 4
+    views = [(torch.rand(B, 9, 64, 64), torch.rand(B, 5))]
+    motor = torch.tensor([[0.5, -0.5], [9.0, 9.0], [0.1, 0.2], [-9.0, 9.0]])  # rows 1 and 3 start episodes
+    batch = {"action": torch.cat([motor, torch.zeros(B, 3)], -1), "reward": torch.zeros(B),
+             "weight": torch.tensor([1.0, 0.0, 1.0, 0.0]), "not_done": torch.ones(B)}
+    with torch.no_grad():
+        z = torch.cat([agent.sac.features(views[0]), agent.sac.features(views[0])], -1)
+        predicted = agent.inverse(z)
+    per_row = (predicted - motor).pow(2).mean(-1)
+    expected = (per_row[0] + per_row[2]) / 2  # the weight-0 rows' huge errors do not count
+    out = agent.update(batch, views, views)
+    assert out["inverse_loss"] == pytest.approx(expected.item(), rel=1e-5)
+    # The reward SAC sees: r + scale * r_sm, with SUGARL's walker scale 290 / 500.
+    assert agent.scale == pytest.approx(0.58)
+    assert torch.allclose(seen["batch"]["reward"], 0.58 * -per_row, atol=1e-6)
 
 
 def test_joint_methods_need_their_joint_action():

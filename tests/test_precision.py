@@ -52,6 +52,41 @@ def test_auto_follows_the_cpu_flags(monkeypatch, flags, expected):
     assert precision.describe("auto", "cpu").startswith("bf16" if expected else "fp32")
 
 
+@pytest.mark.parametrize("flags, warned", [
+    (frozenset({"avx2", "avx512f", "fma"}), True), (frozenset({"avx2"}), True),
+    (frozenset({"avx2", "avx512_bf16"}), False), (frozenset({"amx_tile", "amx_bf16"}), False),
+])
+def test_bf16_on_a_cpu_that_emulates_it_warns_once_at_start(monkeypatch, flags, warned, tmp_path, capsys):
+    """The warning comes from the trainer, where a run starts (and only for precision=bf16)."""
+    monkeypatch.setattr(precision, "cpu_flags", lambda: flags)
+    line = precision.emulated_bf16_warning("bf16", "cpu")
+    assert (line is not None) == warned
+    assert precision.emulated_bf16_warning("auto", "cpu") is None and precision.emulated_bf16_warning("fp32", "cpu") is None
+    if warned:
+        assert "18x slower" in line and "precision=auto or precision=fp32" in line and "\n" not in line
+    assert precision.bench_precisions(None, "cpu", log=lambda text: None) == (("fp32",) if warned else ("fp32", "bf16"))
+    assert precision.bench_precisions(["bf16"], "cpu") == ("bf16",)  # asked for explicitly: measured anyway
+    info = precision.machine_info()
+    assert set(info["cpu_flags"]) == {"avx2", "avx512f", "avx512_bf16", "amx_bf16"} and info["cpu_count"] >= 1
+    assert info["cpu_flags"]["avx512_bf16"] == ("avx512_bf16" in flags)
+
+    from moser.trainer import Trainer
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr("moser.envs.make_env", stop)  # the trainer's first step after the device
+    from moser.config import make_config
+
+    with pytest.raises(Stop):
+        Trainer(make_config("smoke", precision="bf16"), tmp_path / "run", make_agent=None)
+    out = capsys.readouterr().out
+    assert out.count("emulated") == (1 if warned else 0)
+
+
 def test_cpuinfo_parser_reads_the_flags_line():
     flags = precision.cpu_flags()
     assert isinstance(flags, frozenset)

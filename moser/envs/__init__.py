@@ -29,13 +29,15 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
              camera: int | str | None = None,
              camera_pose: tuple[float, float, float] | None = None,
              bounds=None,
-             d_min: float | None = None):
+             d_min: float | None = None,
+             fovea=None):
     """Build a camera env.
 
     task: a registry name (see TASKS / `reproduce list`) or a TaskSpec.
     variant: "active" (motor + 3-d sensory action), "fixed" (one view: camera_pose=(d, az, el),
         camera=MJCF id/name, or the task's fixed_camera), "multiview" (the task's two views
-        stacked on the channel axis: pixels (6, H, W)).
+        stacked on the channel axis: pixels (6, H, W)), "fovea" (SUGARL's setting: a 2-d sensory
+        action moves a masked crop over the fixed view; moser/envs/fovea.py).
     render_quality: "paper" (default scene), "paper-1k" (the same with a 1024^2 shadow map) or
         "fast" (shadows and reflections off).
     sensor_every, sensor_scale, bounds: override the registry's k, scale and camera bounds; the
@@ -44,7 +46,9 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
         be >= 0 and <= the start distance.
     out_of_bounds: "reset" (release behaviour: back to the start pose, and
         info["sensor_terminal"]) or "clip".
-    camera_pose: for "active", overrides the start pose; for "fixed", the view's pose.
+    camera_pose: for "active", overrides the start pose; for "fixed" and "fovea", the view's pose.
+    fovea: the "fovea" variant's moser.envs.fovea.FoveaSettings (or a dict of its fields); default
+        SUGARL's DMC settings. Its obs_size replaces image_size.
     Raises ValueError (UnknownTaskError for an unknown task) on bad arguments.
     """
     from moser.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
@@ -60,6 +64,15 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
         raise ValueError(f"sensor_every (k) must be an int >= 1; got {sensor_every!r}")
     from moser.envs.camera_env import CameraEnv
 
+    if variant == "fovea":
+        from moser.envs.fovea import FoveaSettings, FovealEnv, check_fovea
+
+        settings = check_fovea(FoveaSettings(**fovea) if isinstance(fovea, dict) else (fovea or FoveaSettings()))
+        base = CameraEnv(spec, "fixed", seed, render_quality=render_quality, image_size=settings.obs_size,
+                         camera=camera, camera_pose=camera_pose)
+        return FovealEnv(base, settings)
+    if fovea is not None:
+        raise ValueError(f"fovea= applies to the 'fovea' variant; got variant {variant!r}")
     return CameraEnv(spec, variant, seed, render_quality=render_quality, image_size=image_size,
                      sensor_every=sensor_every, sensor_scale=sensor_scale,
                      out_of_bounds=out_of_bounds, camera=camera, camera_pose=camera_pose, d_min=d_min,
