@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ablation": ("reproduce.ablation:main", "MOSER default + one ablation on the DMC tasks: --remove vwm|amim|nfp|frm (Table 2)"),
     "status": ("reproduce.run_experiment:status_main", "each run of an experiment: done / running / stopped / failed"),
     "plot": ("reproduce.run_experiment:plot_main", "figures and tables of an experiment from its CSV only"),
+    "claims": ("reproduce.claims:main", "the paper's claims, each with its runs and a verdict computed from their CSVs"),
     "report": ("reproduce.report:main", "one static HTML page with every figure and table, ours beside the paper's"),
     "smoke": ("reproduce.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
     "fig1": ("reproduce.run_experiment:fig1_main", "Fig. 1: MINE mutual information per viewpoint on Walker2d "

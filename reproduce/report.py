@@ -150,6 +150,26 @@ def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[st
     return status, body
 
 
+def claims_section(results: Path) -> tuple[str, str]:
+    """(status, HTML) of the claims table: results/claims.csv as `reproduce claims` wrote it."""
+    path = results / "claims.csv"
+    head = '<section id="claims" data-status="{}"><h2>The paper\'s claims and their verdicts (reproduce claims)</h2>'
+    if not path.exists():
+        return "missing", head.format("missing") + '<p class="missing">not run yet: <code>reproduce claims</code></p></section>'
+    import pandas as pd
+
+    from reproduce.claims import to_markdown
+
+    try:
+        table = pd.read_csv(path, keep_default_na=False)
+        text = to_markdown(table, str(table["runs_root"].iloc[0]) if len(table) else "?",
+                           str(table["profile"].iloc[0]) if len(table) else "?")
+    except (ValueError, KeyError, pd.errors.ParserError) as err:
+        return "error", head.format("error") + f'<p class="error">could not read {html.escape(str(path))}: {html.escape(str(err))}</p></section>'
+    rule = text.strip().splitlines()[-1]
+    return "ok", head.format("ok") + md_table_html(text) + f"<p>{html.escape(rule)}</p></section>"
+
+
 def build(results: str | Path = "results", out: str | Path = "paper_figures/report.html",
           opts: Options | None = None) -> tuple[Path, dict[str, str]]:
     """Write the report page; returns its path and {experiment: 'ok' | 'missing' | 'error'}."""
@@ -157,6 +177,8 @@ def build(results: str | Path = "results", out: str | Path = "paper_figures/repo
     opts = opts or Options(quiet=True, paper_tables=PAPER_TABLES)
     out.parent.mkdir(parents=True, exist_ok=True)
     statuses, sections = {}, []
+    statuses["claims"], text = claims_section(results)
+    sections.append(text)
     for name in ["fig1", *EXPERIMENTS]:
         statuses[name], text = section(name, results, out.parent, opts)
         sections.append(text)

@@ -112,17 +112,23 @@ def gather(experiment: str, runs: list[RunSpec], root: str = "runs") -> tuple[pd
     return tidy, skipped
 
 
-def write_csv_atomic(frame: pd.DataFrame, path: Path) -> None:
-    """Write `frame` to `path` through a temporary file in the same folder and os.replace."""
+def write_text_atomic(text: str, path: Path) -> None:
+    """Write `text` to `path` through a temporary file in the same folder and os.replace."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", newline="") as fh:
-            frame.to_csv(fh, index=False)
+            fh.write(text)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_csv_atomic(frame: pd.DataFrame, path: Path) -> None:
+    """Write `frame` to `path` atomically (write_text_atomic)."""
+    write_text_atomic(frame.to_csv(index=False), path)
 
 
 def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results") -> Path:

@@ -64,6 +64,7 @@ PH = "tests/test_baselines_drq.py::test_joint_camera_methods_store_and_see_the_s
 INV = "tests/test_baselines_drq.py::test_sugarl_inverse_loss_ignores_episode_start_rows"
 INIT = "tests/test_baselines_drq.py::test_drq_linear_layers_start_orthogonal_with_zero_bias"
 FV = "tests/test_envs_fovea.py"
+CL = "tests/test_claims.py"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_per_part_critic_heads"
 
 MUTANTS: list[M] = [
@@ -146,6 +147,12 @@ MUTANTS: list[M] = [
     M("fovea_pvm_last_only", "moser/envs/fovea.py", "np.maximum.reduce(list(self._pvm))", "self._pvm[-1]", FV, "no persistence of vision: only this step's masked stack"),
     M("fovea_stack_filled_with_first", "moser/envs/fovea.py", "blank = np.zeros_like(self._frame(obs[\"pixels\"]))", "blank = self._frame(obs[\"pixels\"])", FV, "the stack starts with copies of the first frame (active-gym: zeros)"),
     M("fovea_grey_rgb_order", "moser/envs/fovea.py", "np.array([0.114, 0.587, 0.299])", "np.array([0.299, 0.587, 0.114])", FV, "the usual RGB grey, not SUGARL's BGR2GRAY-on-RGB"),
+    M("verdict_either_ci", "reproduce/claims.py", "if side(fin) == 1 and side(mean) == 1:", "if side(fin) == 1 or side(mean) == 1:", CL, "a per-task win from the final or the mean alone"),
+    M("verdict_any_task", "reproduce/claims.py", "return HOLDS if all(v == HOLDS for v in verdicts) else UNSURE", "return HOLDS if any(v == HOLDS for v in verdicts) else UNSURE", CL, "one task establishes a claim over every task"),
+    M("verdict_one_seed", "reproduce/claims.py", "    if len(a) < 2 or len(b) < 2:\n        return UNSURE, text\n", "", CL, "a single seed a side gives a verdict"),
+    M("poi_swapped", "reproduce/claims.py", 'rly.get_interval_estimates({"pair": (x, y)}', 'rly.get_interval_estimates({"pair": (y, x)}', CL, "probability of improvement of B over A"),
+    M("poi_point_not_ci", "reproduce/claims.py", "if p[1] > 0.5 and iqm[1] > 0:", "if p[0] > 0.5 and iqm[0] > 0:", CL, "aggregate win judged on point estimates"),
+    M("claims_unfinished_counted", "reproduce/claims.py", '& (frame["task"] == task)\n                 & frame["done"]]', '& (frame["task"] == task)]', CL, "unfinished runs judged as if finished"),
     M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),
     # --- results and figures (reproduce/figures)
     M("table_std_population", "reproduce/figures/common.py", "arr.std(ddof=1)", "arr.std(ddof=0)", PL, "tables use the population std"),

@@ -34,8 +34,10 @@ def page(tmp_path_factory):
 
 def test_every_experiment_is_in_the_report(page):
     path, statuses = page
-    assert statuses == {"fig1": "ok", **{name: "ok" for name in EXPERIMENTS}}
+    assert statuses == {"claims": "ok", "fig1": "ok", **{name: "ok" for name in EXPERIMENTS}}
     text = path.read_text()
+    # The claims table (fixtures/results/claims.csv, as `reproduce claims` wrote it) with its rule.
+    assert 'id="claims" data-status="ok"' in text and "Verdict rule." in text and "not enough evidence" in text
     for name in FIGURES + ["fig1"]:
         assert f'src="{name}.png"' in text, name
     assert "537 ± 64" in text and "| " not in text  # Table 1 as an HTML table, the paper's numbers beside
