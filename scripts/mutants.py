@@ -65,6 +65,7 @@ INV = "tests/test_baselines_drq.py::test_sugarl_inverse_loss_ignores_episode_sta
 INIT = "tests/test_baselines_drq.py::test_drq_linear_layers_start_orthogonal_with_zero_bias"
 FV = "tests/test_envs_fovea.py"
 CL = "tests/test_claims.py"
+SM = "tests/test_seams.py"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_per_part_critic_heads"
 
 MUTANTS: list[M] = [
@@ -153,6 +154,21 @@ MUTANTS: list[M] = [
     M("poi_swapped", "reproduce/claims.py", 'rly.get_interval_estimates({"pair": (x, y)}', 'rly.get_interval_estimates({"pair": (y, x)}', CL, "probability of improvement of B over A"),
     M("poi_point_not_ci", "reproduce/claims.py", "if p[1] > 0.5 and iqm[1] > 0:", "if p[0] > 0.5 and iqm[0] > 0:", CL, "aggregate win judged on point estimates"),
     M("claims_unfinished_counted", "reproduce/claims.py", '& (frame["task"] == task)\n                 & frame["done"]]', '& (frame["task"] == task)]', CL, "unfinished runs judged as if finished"),
+    M("free_nats_per_element", "moser/rssm.py", "    to_prior = categorical_kl(post_logits.detach(), prior_logits).mean()\n    to_post = categorical_kl(post_logits, prior_logits.detach()).mean()\n    if free > 0:\n        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)\n", "    to_prior = categorical_kl(post_logits.detach(), prior_logits)\n    to_post = categorical_kl(post_logits, prior_logits.detach())\n    if free > 0:\n        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)\n    to_prior, to_post = to_prior.mean(), to_post.mean()\n", SM, "free nats clamp each KL element before the mean"),
+    M("wm_free_nats_dropped", "moser/world_model.py", "self.cfg.kl_balance, self.cfg.free_nats)", "self.cfg.kl_balance, 0.0)", SM, "the world model never passes its free nats"),
+    M("eval_motor_sampled", "moser/agent.py", "deterministic=(mode == \"eval\"), generator=self._eval_generator", "deterministic=False, generator=self._eval_generator", SM, "evaluation acts with one motor sample, not the mode"),
+    M("eval_sensory_stochastic", "moser/agent.py", "self.sensory.act(obs[\"camera\"], deterministic=(mode == \"eval\"))", "self.sensory.act(obs[\"camera\"], deterministic=False)", SM, "evaluation samples the sensory action"),
+    M("camera_obs_raw", "moser/envs/camera_env.py", "cam = self._cam.normalise()", "cam = self._cam.pose.astype(np.float32)", SM, "the policies see the raw camera pose, not the normalised state"),
+    M("drq_m_k_swapped", "baselines/drq.py", "self._views(obs, cam, self.cfg.m_critic), self._views(nxt, next_cam, self.cfg.k_target)", "self._views(obs, cam, self.cfg.k_target), self._views(nxt, next_cam, self.cfg.m_critic)", SM, "K views of s and M of s'"),
+    M("drq_shared_shift", "baselines/drq.py", "views = [random_shift(pixels, self.cfg.image_pad) for _ in range(n)]", "views = [random_shift(pixels, self.cfg.image_pad)] * n", SM, "every view of a batch shares one shift"),
+    M("sugarl_reward_subtracted", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] - self.scale * r_sm', INV, "the sensorimotor penalty enters the SAC batch as a bonus"),
+    M("sugarl_scale_ignored", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] + r_sm', INV, "the per-task scale is not applied where the reward enters SAC"),
+    M("fig4_iqm_is_mean", "reproduce/figures/aggregates.py", "metrics.aggregate_iqm(x)", "metrics.aggregate_mean(x)", SM, "Fig. 4's IQM is the mean"),
+    M("tidy_seed_is_index", "reproduce/results.py", '"seed": run.seed,', '"seed": len(parts),', SM, "the tidy CSV labels runs by their order, not their seed"),
+    M("execute_no_done_check", "reproduce/sweep.py", "        if is_done(rd, job.done_file):\n            return 0\n", "", SM, "execute (the SLURM path) retrains a finished run"),
+    M("pool_no_done_check", "reproduce/sweep.py", "        if is_done(job.run_dir, job.done_file):\n            report.done.append(job.run_dir)\n        else:\n            todo.append(job)", "        todo.append(job)", SM, "the local pool starts workers for finished runs"),
+    M("dreamer_default_condition", "moser/config.py", 'field(default_factory=lambda: ModelConfig(condition="none"))', "field(default_factory=ModelConfig)", SM, "DreamerConfig's default decoder sees a^s"),
+    M("without_view_keeps_condition", "baselines/dreamer.py", 'out["model"] = {**out.get("model", {}), "condition": "none"}', 'out["model"] = {**out.get("model", {})}', SM, "the fixed-view presets leave the condition to the default"),
     M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),
     # --- results and figures (reproduce/figures)
     M("table_std_population", "reproduce/figures/common.py", "arr.std(ddof=1)", "arr.std(ddof=0)", PL, "tables use the population std"),
