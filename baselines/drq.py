@@ -10,18 +10,18 @@ the critic is Q(z, c, a^m, a^s), and a^s moves the real camera every k steps).
               frame_stack + 1 rows, with frames before an episode start replaced by its first frame;
               its `condition` column holds each state's sensory phase (joint camera methods)
     init      every Linear orthogonal with zero bias (DrQ's utils.weight_init)
-The SAC itself is moser/sac.py, the loop is moser/trainer.py. Inputs are 64x64 (the paper's MF
+The SAC itself is harness/sac.py, the loop is harness/trainer.py. Inputs are 64x64 (the paper's MF
 baselines), not DrQ's 84x84. docs/baselines.md has the fidelity table.
 """
 from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from moser.config import RunConfig, SacConfig
+from harness.config import RunConfig, SacConfig
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,8 @@ class DrqConfig(RunConfig):
     falls in the sensory period, [a^s applies now, (t mod k) / k], because the env applies a^s only
     every k steps and the stored a^s of the other steps changed nothing (docs/baselines.md)."""
 
+    ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"sensor_phase": False}
+
     def sensory_dim(self) -> int:
         """Size of the sensory part of the action: the camera's 3 for joint methods, else 0."""
         return 3 if self.joint else 0
@@ -63,6 +65,7 @@ class DrqConfig(RunConfig):
         """DrQ-family checks (moser.config.validate calls this)."""
         if self.sensor_phase and not self.sees_camera():
             raise ValueError("sensor_phase=true needs a joint camera method (mf_joint, sugarl_camera)")
+        super().check()
 
 
 # ----- network and augmentation ------------------------------------------------------------------
@@ -131,16 +134,16 @@ class DrqAgent:
     """DrQ / MF-multiview / MF-joint behind the trainer's agent interface."""
 
     metrics: tuple[str, ...] = ("alpha_loss", "batch_reward")
-    """train.csv columns this agent reports beyond the trainer's own (moser/trainer.py)."""
+    """train.csv columns this agent reports beyond the trainer's own (harness/trainer.py)."""
 
     def __init__(self, cfg: DrqConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
                  device, rng: np.random.Generator, split_heads: bool = False):
         import torch
 
-        from moser.envs import get_task
-        from moser.precision import describe, resolve_precision
-        from moser.replay import SequenceReplay
-        from moser.sac import SAC
+        from harness.envs import get_task
+        from harness.precision import describe, resolve_precision
+        from harness.replay import SequenceReplay
+        from harness.sac import SAC
 
         self.cfg, self.motor_dim, self.device, self.rng = cfg, motor_dim, device, rng
         self.sensor_dim = cfg.sensory_dim()

@@ -1,7 +1,7 @@
 """SUGARL (Shang & Ryoo, NeurIPS 2023), the §5.1 baseline, and this project's camera adaptation.
 
 `sugarl`: the paper's SUGARL, as in elicassion/sugarl agent/drqv2_dmc_sugarl.py. The camera stays
-fixed; the sensory action moves a fovea over the fixed frame (moser/envs/fovea.py: 84 x 84 grey,
+fixed; the sensory action moves a fovea over the fixed frame (harness/envs/fovea.py: 84 x 84 grey,
 fovea 50 px, relative shifts, 3-frame stack, 3-stack max PVM).
 `sugarl_camera`: this project's own adaptation, not in the paper: the same agent whose sensory
 action moves MOSER's camera (distance, azimuth, elevation deltas every k steps), with the sensory
@@ -15,7 +15,7 @@ Both share SUGARL's parts:
                          (sugarl ActiveCritic); target r + gamma * (min Q_m' + min Q_s' - alpha log pi)
     actor                motor and sensory heads on the shared encoder features (sugarl ActiveActor)
 The backbone is this harness's DrQ (baselines/drq.py) rather than SUGARL's DrQ-v2: one SAC
-(moser/sac.py with action_split), one replay, one trainer. docs/baselines.md lists the differences.
+(harness/sac.py with action_split), one replay, one trainer. docs/baselines.md lists the differences.
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from baselines.drq import MF_JOINT_PRESETS, DrqAgent, DrqConfig
-from moser.envs.fovea import FoveaSettings, check_fovea
+from harness.envs.fovea import FoveaSettings, check_fovea
 
 # SUGARL's per-task reward scales (common/utils.py get_sugarl_reward_scale_dmc: a reference return
 # / 500 per task); its default branch returns 1.0 for every task it does not list (quadruped, Jaco).
@@ -41,7 +41,7 @@ class SugarlConfig(DrqConfig):
     sensory_kind: str = "fovea"
     """'fovea' (the paper's SUGARL: a crop of the fixed view) or 'camera' (sugarl_camera: moves the camera)."""
     fovea: FoveaSettings = field(default_factory=FoveaSettings)
-    """The fovea variant's settings (moser/envs/fovea.py); used when sensory_kind='fovea'."""
+    """The fovea variant's settings (harness/envs/fovea.py); used when sensory_kind='fovea'."""
     reward_scale: float | None = None
     """Weight of the sensorimotor reward; None takes SUGARL's per-task scale (1.0 for tasks it lacks)."""
     inverse_hidden: int = 1024
@@ -86,7 +86,7 @@ class SugarlAgent(DrqAgent):
         import torch
         from torch import nn
 
-        from moser.nets import mlp
+        from harness.nets import mlp
 
         super().__init__(cfg, motor_dim, pixel_shape, capacity, device, rng, split_heads=True)
         self.scale = SUGARL_REWARD_SCALE.get(cfg.task, 1.0) if cfg.reward_scale is None else cfg.reward_scale

@@ -1,6 +1,6 @@
 """The MOSER agent (§4, appendix Algorithm 1): VWM + motor actor-critic + sensory SAC.
 
-It implements the small interface the one trainer drives (moser/trainer.py): begin_episode,
+It implements the small interface the one trainer drives (harness/trainer.py): begin_episode,
 act, observe, end_episode, train, checkpoint/restore. Each sensory block (k agent steps under
 one sensory action) is closed into one sensory transition (c, a^s, r^s, c', done) whose reward
 comes from moser/intrinsic.py, and the sensory SAC is updated online, as in the release.
@@ -14,11 +14,11 @@ import torch
 
 from moser.config import MoserConfig
 from moser.intrinsic import SensoryBlock, block_reward
-from moser.malloc import keep_freed_memory
+from harness.malloc import keep_freed_memory
 from moser.motor import MotorActorCritic
-from moser.precision import describe as describe_precision
-from moser.precision import resolve_precision
-from moser.replay import SequenceReplay
+from harness.precision import describe as describe_precision
+from harness.precision import resolve_precision
+from harness.replay import SequenceReplay
 from moser.rssm import flatten_time
 from moser.sensory_sac import SensorySAC
 from moser.world_model import WorldModel
@@ -30,7 +30,7 @@ class MoserAgent:
     """Acting, learning and checkpointing for one MOSER run."""
 
     metrics: tuple[str, ...] = ("actor_grad_norm", "imag_reward", "sensor_alpha_loss", "sensor_batch_reward")
-    """train.csv columns this agent reports beyond the trainer's own (moser/trainer.py)."""
+    """train.csv columns this agent reports beyond the trainer's own (harness/trainer.py)."""
 
     def __init__(self, cfg: MoserConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
                  device: torch.device, rng: np.random.Generator, active_camera: bool = True):
@@ -43,7 +43,7 @@ class MoserAgent:
         self.sensory = SensorySAC(cfg.sensory, device=device) if active_camera else None
         self.replay = SequenceReplay(capacity, pixel_shape, motor_dim)
         if device.type == "cpu":
-            keep_freed_memory()  # after the replay's allocation: moser/malloc.py
+            keep_freed_memory()  # after the replay's allocation: harness/malloc.py
         self.updates = 0
         self._episode_stats: dict[str, list[float]] = defaultdict(list)
         self._state = None

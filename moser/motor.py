@@ -14,10 +14,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from moser.config import MotorConfig
-from moser.nets import mlp
-from moser.precision import autocast, upcast
+from harness.nets import mlp
+from harness.precision import autocast, upcast
 from moser.rssm import RSSM, State
-from moser.timing import section
+from harness.timing import section
 
 
 class TanhNormalActor(nn.Module):

@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from moser.precision import upcast
+from harness.precision import upcast
 
 State = dict[str, torch.Tensor]
 

@@ -1,4 +1,4 @@
-"""The sensory policy: SAC (moser/sac.py) on the normalised camera state c (§4.2, appendix Algorithm 2).
+"""The sensory policy: SAC (harness/sac.py) on the normalised camera state c (§4.2, appendix Algorithm 2).
 
 One component, fed different rewards: MOSER's intrinsic rewards, the environment reward
 (MB-free), or a baseline's own. It owns a small replay of sensory transitions
@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 from moser.config import SensoryConfig
-from moser.sac import SAC, SquashedGaussianActor  # noqa: F401  (SquashedGaussianActor: re-exported)
+from harness.sac import SAC, SquashedGaussianActor  # noqa: F401  (SquashedGaussianActor: re-exported)
 
 
 class SensoryReplay:

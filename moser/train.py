@@ -1,12 +1,10 @@
-"""MOSER's agent factory and the one-call training entry (`reproduce train` is reproduce/train.py).
+"""MOSER's agent factory: what the trainer (harness/trainer.py) calls to build MOSER's agent.
 
-Rerunning the same run directory resumes from its last checkpoint.
+`reproduce train` is reproduce/train.py; harness.trainer.train trains or resumes one run.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
-from moser.config import MoserConfig, RunConfig
+from moser.config import MoserConfig
 
 
 def build_agent(cfg: MoserConfig, motor_dim, pixel_shape, capacity, device, rng):
@@ -14,12 +12,3 @@ def build_agent(cfg: MoserConfig, motor_dim, pixel_shape, capacity, device, rng)
     from moser.agent import MoserAgent
 
     return MoserAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
-
-
-def train(cfg: RunConfig, run_dir: str | Path, quiet: bool = False, make_agent=build_agent,
-          env_variant: str = "active") -> dict:
-    """Train (or resume) one run of any method; returns the last evaluation row."""
-    from moser.trainer import Trainer
-
-    trainer = Trainer(cfg, run_dir, make_agent, env_variant=env_variant, quiet=quiet)
-    return trainer.run()

@@ -7,37 +7,17 @@ sensory action this is the DreamerV2-style model the MB baselines reuse.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 from torch import nn
 
+from harness.replay import Batch
 from moser.config import ModelConfig
-from moser.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob, mlp, preprocess
-from moser.precision import autocast, upcast
+from harness.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob, mlp, preprocess
+from harness.precision import autocast, upcast
 from moser.rssm import RSSM, State, balanced_kl, categorical_entropy
-from moser.timing import section
+from harness.timing import section
 
 CONDITION_DIM = {"action": 3, "pose": 3, "none": 0}
-
-
-@dataclass
-class Batch:
-    """A time-major batch of sequences from the replay, on the model's device."""
-
-    pixels: torch.Tensor  # (T, B, C, H, W) uint8
-    action: torch.Tensor  # (T, B, A) motor action that led to this obs (zeros where is_first)
-    reward: torch.Tensor  # (T, B) reward that arrived with this obs
-    is_first: torch.Tensor  # (T, B) 1.0 at episode starts
-    condition: torch.Tensor  # (T, B, 3) sensory action in effect, or (T, B, 3) camera state
-    reward_mask: torch.Tensor | None = None
-    """(T, B) 1.0 where `reward` is a real transition's reward, 0.0 at true episode starts. It is kept
-    apart from is_first because the replay forces is_first at the start of every sampled window (the
-    RSSM restarts there) while that row's reward is still real. None: 1 - is_first (hand-built batches)."""
-
-    def reward_weights(self) -> torch.Tensor:
-        """The reward loss's per-row weights (see reward_mask)."""
-        return (1.0 - self.is_first.float()) if self.reward_mask is None else self.reward_mask.float()
 
 
 class WorldModel(nn.Module):
@@ -48,7 +28,7 @@ class WorldModel(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.autocast_dtype = autocast_dtype
-        """torch.bfloat16: train_step's forward runs under autocast (moser/precision.py); None: fp32."""
+        """torch.bfloat16: train_step's forward runs under autocast (harness/precision.py); None: fp32."""
         self.cond_dim = CONDITION_DIM[cfg.condition]
         self.encoder = ConvEncoder(image_channels, cfg.cnn_depth, cfg.embed, image_size)
         self.rssm = RSSM(action_dim, cfg.embed, cfg.deter, cfg.hidden, cfg.stoch, cfg.classes)

@@ -164,7 +164,7 @@ def combine(verdicts: list[str]) -> str:
 
 def score_matrix(frame: pd.DataFrame, arm: Arm, tasks) -> pd.DataFrame:
     """(seed x task) final returns / task maximum, finished seeds only."""
-    from moser.envs.tasks import TASKS  # no dm_control
+    from harness.envs.tasks import TASKS  # no dm_control
 
     cols = {}
     for task in tasks:
@@ -325,7 +325,7 @@ def degenerate_judge(frame: pd.DataFrame) -> Verdict:
 
 def frequency_judge(frame: pd.DataFrame) -> Verdict:
     """Fig. 5b: k = 10 beats every other k on cheetah and walker; some k < 10 beats k = 10 on quadruped."""
-    from moser.envs.tasks import TASKS
+    from harness.envs.tasks import TASKS
 
     parts, verdicts = [], []
     for task in ("cheetah_run", "walker_walk", "quadruped_run"):

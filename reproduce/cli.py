@@ -30,8 +30,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "smoke": ("reproduce.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
     "fig1": ("reproduce.run_experiment:fig1_main", "Fig. 1: MINE mutual information per viewpoint on Walker2d "
              "(with --workers/--backend/--dry-run: through the sweep runner)"),
-    "mine": ("moser.mine:main", "estimate I(X;Y) with MINE for arrays saved in .npy/.npz files"),
-    "views": ("moser.envs.viewgrid:main", "PNG grid of every task from a few camera poses"),
+    "mine": ("harness.mine:main", "estimate I(X;Y) with MINE for arrays saved in .npy/.npz files"),
+    "views": ("harness.envs.viewgrid:main", "PNG grid of every task from a few camera poses"),
     "viewmap": ("reproduce.viewmap:main", "a MOSER run's intrinsic rewards (and MINE) over a grid of fixed camera poses"),
 }
 

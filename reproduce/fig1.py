@@ -7,7 +7,7 @@
 
 Per (viewpoint, seed) run: a pixel student is distilled from a cached state-based SAC teacher
 by DAgger from that viewpoint's 64x64 images (reproduce/fig1_policy.py), tested alone, and the
-(image, true state) pairs of its test episodes go to MINE (moser.mine, conv statistics network).
+(image, true state) pairs of its test episodes go to MINE (harness.mine, conv statistics network).
 Each run lives in <out>/fig1/<profile>/runs/<viewpoint>_seed<k>/, resumes from its last finished
 stage, and is skipped once its result.json exists, so a sweep runner can shard the list that
 ``plan`` returns. <out>/fig1.csv (tidy, every profile) is rebuilt from the result files, and the
@@ -81,7 +81,7 @@ class Fig1Profile:
 
 
 def _profiles() -> dict[str, Fig1Profile]:
-    from moser.mine import MineConfig
+    from harness.mine import MineConfig
     from reproduce.fig1_policy import StudentConfig, TeacherConfig
 
     return {
@@ -178,7 +178,7 @@ def _timings(run_dir: Path) -> dict[str, float]:
 
 
 def _add_timing(run_dir: Path, key: str, seconds: float) -> None:
-    from moser.rundir import atomic_write_json
+    from harness.rundir import atomic_write_json
 
     t = _timings(run_dir)
     t[key] = t.get(key, 0.0) + seconds
@@ -205,8 +205,8 @@ def run_one(run: Fig1Run, out: Path, *, keep_data: bool = False, log: Log = _log
 
     import numpy as np
 
-    from moser.mine import estimate_mi
-    from moser.rundir import atomic_write_json
+    from harness.mine import estimate_mi
+    from harness.rundir import atomic_write_json
     from reproduce.fig1_policy import rollout_student, train_student
 
     if not cfg_path.exists():

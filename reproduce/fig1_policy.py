@@ -1,7 +1,7 @@
 """The cheaper Fig. 1 policy: a state-based SAC teacher, distilled into a pixel student by DAgger.
 
 The paper trains one pixel policy per viewpoint with RL for 1M steps. That is GPU work, so Fig. 1
-here trains a state-based SAC teacher (moser.sac.SAC) once (on the 17-d Walker2d observation;
+here trains a state-based SAC teacher (harness.sac.SAC) once (on the 17-d Walker2d observation;
 shared by all viewpoints and seeds, cached), then, per viewpoint, a pixel student (frame-stacked
 64x64 images of that viewpoint only) by DAgger: roll out a teacher/student mixture, label every visited frame
 with the teacher's action, fit the student by regression, repeat. The student sees nothing but
@@ -23,16 +23,16 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from moser.config import SacConfig
-from moser.rundir import atomic_savez, atomic_torch_save, atomic_write_json
-from moser.sac import SAC
-from moser.trainer import resolve_device
+from harness.config import SacConfig
+from harness.rundir import atomic_savez, atomic_torch_save, atomic_write_json
+from harness.sac import SAC
+from harness.trainer import resolve_device
 from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
 
 Log = Callable[[str], None]
 
 TEACHER_FORMAT = 2
-"""Version of the stored teacher files: 2 is moser.sac.SAC; 1 (fig1's own SAC, no version) is refused."""
+"""Version of the stored teacher files: 2 is harness.sac.SAC; 1 (fig1's own SAC, no version) is refused."""
 
 
 # ============================================================================ teacher: SAC
@@ -62,15 +62,15 @@ class TeacherConfig:
     """Teacher seed (the same teacher serves every student seed)."""
 
     def sac_config(self) -> SacConfig:
-        """The moser.sac.SAC settings of this teacher: temperature starts at 1, target entropy -|A|."""
-        # log_std in [-5, 2] as fig1's former SAC had it, reached by tanh rescaling (moser.sac) instead of clamping.
+        """The harness.sac.SAC settings of this teacher: temperature starts at 1, target entropy -|A|."""
+        # log_std in [-5, 2] as fig1's former SAC had it, reached by tanh rescaling (harness.sac) instead of clamping.
         return SacConfig(hidden=self.hidden, layers=2, batch=self.batch_size, actor_lr=self.lr, critic_lr=self.lr,
                          alpha_lr=self.lr, init_alpha=1.0, target_entropy=None, tau=self.tau, gamma=self.gamma,
                          log_std_min=-5.0, log_std_max=2.0)
 
 
 class Teacher(SAC):
-    """moser.sac.SAC on the 17-d Walker2d state."""
+    """harness.sac.SAC on the 17-d Walker2d state."""
 
     def __init__(self, cfg: TeacherConfig, device: str | torch.device = "cpu") -> None:
         super().__init__(STATE_DIM, ACTION_DIM, cfg.sac_config(), device=device)

@@ -3,8 +3,30 @@ from __future__ import annotations
 
 import argparse
 
-from moser.envs.tasks import format_task_table
-from reproduce.registry import format_registry
+from harness.envs.tasks import format_task_table
+from reproduce.experiments import EXPERIMENTS
+from reproduce.registry import ABLATIONS, METHODS, PROFILES, SENSOR_FREQUENCIES, load
+
+
+def format_registry() -> str:
+    """Plain-text listing of methods, ablations, profiles and experiments (`reproduce list`)."""
+    lines = ["methods:"]
+    for m in METHODS.values():
+        lines.append(f"  {m.name:<13} {m.label:<13} [{m.env_variant} camera] {m.description} ({m.paper_section}); "
+                     f"presets: {', '.join(load(m.presets))}")
+    lines.append("ablations (reproduce ablation --remove <name>; or reproduce train ... <override>):")
+    for name, (override, text) in ABLATIONS.items():
+        lines.append(f"  {name:<10} {override:<24} {text}")
+    lines.append(f"sensory frequencies (Fig. 5b): k in {SENSOR_FREQUENCIES} (override sensor_every=<k>)")
+    lines.append("profiles:")
+    for name, text in PROFILES.items():
+        lines.append(f"  {name:<10} {text}")
+    lines.append("experiments (reproduce <name> [--profile ...] [--dry-run]; reproduce status <name>):")
+    lines.append(f"  {'fig1':<10} {'Fig. 1 (appendix D.1)':<22} MINE estimate of I(image; state) per Walker2d viewpoint "
+                 "against the return of a policy trained there (its own pipeline: reproduce fig1)")
+    for e in EXPERIMENTS.values():
+        lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}")
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,7 +26,7 @@ class MethodSpec:
     colour: str
     """Matplotlib colour of the method in every figure."""
     env_variant: str
-    """Camera variant of moser.envs.make_env the method trains on: active, fixed, multiview or fovea."""
+    """Camera variant of harness.envs.make_env the method trains on: active, fixed, multiview or fovea."""
     config: str
     """'module:Class' of the method's config (a moser.config.RunConfig subclass)."""
     presets: str
@@ -105,7 +105,7 @@ def method_presets(name: str) -> dict:
 
 def method_config(name: str, preset: str = "paper", overrides=None, **top):
     """A validated config for method `name` (moser.config.build_config with its class and presets)."""
-    from moser.config import build_config
+    from harness.config import build_config
 
     spec = get_method(name)
     return build_config(load(spec.config), load(spec.presets), preset, overrides, **top)
@@ -146,26 +146,3 @@ class RunSpec:
     def run_dir(self, root: str = "runs") -> str:
         tag = self.variant or "default"
         return f"{root}/{self.method}/{self.task}/{self.profile}/{tag}/seed{self.seed}"
-
-
-def format_registry() -> str:
-    """Plain-text listing of methods, ablations, profiles and experiments (`reproduce list`)."""
-    lines = ["methods:"]
-    for m in METHODS.values():
-        lines.append(f"  {m.name:<13} {m.label:<13} [{m.env_variant} camera] {m.description} ({m.paper_section}); "
-                     f"presets: {', '.join(load(m.presets))}")
-    lines.append("ablations (reproduce ablation --remove <name>; or reproduce train ... <override>):")
-    for name, (override, text) in ABLATIONS.items():
-        lines.append(f"  {name:<10} {override:<24} {text}")
-    lines.append(f"sensory frequencies (Fig. 5b): k in {SENSOR_FREQUENCIES} (override sensor_every=<k>)")
-    lines.append("profiles:")
-    for name, text in PROFILES.items():
-        lines.append(f"  {name:<10} {text}")
-    from reproduce.experiments import EXPERIMENTS  # it imports this module
-
-    lines.append("experiments (reproduce <name> [--profile ...] [--dry-run]; reproduce status <name>):")
-    lines.append(f"  {'fig1':<10} {'Fig. 1 (appendix D.1)':<22} MINE estimate of I(image; state) per Walker2d viewpoint "
-                 "against the return of a policy trained there (its own pipeline: reproduce fig1)")
-    for e in EXPERIMENTS.values():
-        lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}")
-    return "\n".join(lines)

@@ -4,7 +4,7 @@
 `source` is 'train': alpha, intrinsic) and writes results/<experiment>.csv with one row per run
 CSV row: experiment, method, label, variant, task, seed, profile, step, then the value columns.
 Figures and tables (reproduce/plots.py) read only these files. Imports neither torch nor
-dm_control (moser.rundir does, so the atomic write here is its own).
+dm_control (harness.rundir does, so the atomic write here is its own).
 
 Error policy: a run with no CSV yet, or a CSV with a header and no rows, is skipped and listed
 in one log line (a sweep in progress is normal); a CSV that is present but unreadable or
@@ -29,7 +29,7 @@ VALUE_COLUMNS = {
              "final_camera_d", "final_camera_az", "final_camera_el"],
     "train": ["sensor_alpha", "r_amim", "r_nfp", "r_frm", "sensor_reward", "sensor_out_of_bounds", "return"],
 }
-"""The run-CSV columns kept per source (a subset of moser.trainer's EVAL_COLUMNS / TRAIN_COLUMNS)."""
+"""The run-CSV columns kept per source (a subset of harness.trainer's EVAL_COLUMNS / TRAIN_COLUMNS)."""
 REQUIRED = ("step", "return")
 """Columns a run CSV must have; a missing optional column becomes NaN."""
 

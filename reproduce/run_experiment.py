@@ -189,7 +189,7 @@ def collect_results(experiment: str, runs, args, unfinished: bool = False) -> No
 def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
     """Dry-run or run the RunSpecs, then collect the finished runs of `collect` (default: these
     runs, as results/<experiment>.csv); exit code 0 when every run finished."""
-    from moser.config import ConfigError
+    from harness.config import ConfigError
 
     try:
         jobs = [train_job(r, args.runs) for r in runs]

@@ -112,7 +112,7 @@ def _load_submitted(folder: Path) -> dict[str, str]:
 
 
 def _save_submitted(folder: Path, submitted: dict[str, str]) -> None:
-    from moser.rundir import atomic_write_json
+    from harness.rundir import atomic_write_json
 
     atomic_write_json(folder / "submitted.json", submitted)
 

@@ -18,20 +18,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="runs/smoke", help="folder for the run directory")
     parser.add_argument("--figure", default=None, help="default paper_figures/<preset>_moser_<task>.png")
     args = parser.parse_args(argv)
-    from moser.config import ConfigError, make_config
-    from moser.train import train
+    from harness.config import ConfigError
+    from moser.config import make_config
+    from harness.trainer import train
+    from moser.train import build_agent
     from reproduce.figures.run_summary import plot_run
 
     try:
         cfg = make_config(args.preset, task=args.task, seed=args.seed)
-        from moser.envs import get_task
+        from harness.envs import get_task
 
         get_task(cfg.task)
     except (ConfigError, KeyError, ValueError) as err:
         print(f"reproduce smoke: {err}", file=sys.stderr)
         return 2
     run_dir = Path(args.out) / f"moser_{args.task}_seed{args.seed}"
-    result = train(cfg, run_dir)
+    result = train(cfg, run_dir, build_agent)
     figure = Path(args.figure or f"paper_figures/{args.preset}_moser_{args.task}.png")
     plot_run(run_dir, figure, title=f"MOSER {args.preset} run: {args.task}, seed {args.seed}")
     print(f"final evaluation return {float(result.get('return', 'nan')):.1f}; figure {figure}; run {run_dir}")

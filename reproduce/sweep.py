@@ -14,7 +14,6 @@ tell a running run from a stopped one. Importing this module imports neither tor
 """
 from __future__ import annotations
 
-import contextlib
 import multiprocessing as mp
 import multiprocessing.connection
 import os
@@ -24,11 +23,11 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
+from harness.runlock import LOCK, run_lock
 from reproduce.registry import RunSpec, load, method_config
 
-LOCK = ".sweep.lock"
 BUSY = 75  # worker exit code (EX_TEMPFAIL): another process holds the run's lock
 DEFAULT_ROOT = "runs"  # RunSpec.run_dir()'s default root, used in RunSpec.depends and camera.from_run
 
@@ -226,28 +225,6 @@ def run_state(job: Job) -> RunState:
 
 
 # ----------------------------------------------------------------------------- one job
-@contextlib.contextmanager
-def run_lock(run_dir: Path, wait_s: float = 0.0) -> Iterator[bool]:
-    """Hold <run_dir>/.sweep.lock; yields False if another process holds it for more than `wait_s`."""
-    import fcntl
-
-    with open(run_dir / LOCK, "a") as fh:
-        deadline = time.time() + wait_s
-        while True:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except OSError:
-                if time.time() >= deadline:
-                    yield False
-                    return
-                time.sleep(1.0)
-        try:
-            yield True
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
-
-
 def execute(job: Job, threads: int = 0, wait_s: float = 0.0) -> int:
     """Run one job in this process: 0 when its run is finished, BUSY when another process trains
     it, 1 when it failed (FAILED in the run directory says why; the traceback goes to stdout)."""

@@ -29,7 +29,7 @@ def parser() -> argparse.ArgumentParser:
 
 def run_method(method: str, cfg, run_dir: str | Path, quiet: bool = False) -> dict:
     """Train (or resume) one run of a registered method; returns its last evaluation row."""
-    from moser.train import train
+    from harness.trainer import train
 
     spec = get_method(method)
     return train(cfg, run_dir, quiet=quiet, make_agent=load(spec.agent), env_variant=spec.env_variant)
@@ -38,11 +38,11 @@ def run_method(method: str, cfg, run_dir: str | Path, quiet: bool = False) -> di
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     top = {k: v for k, v in (("task", args.task), ("seed", args.seed)) if v is not None}
-    from moser.config import ConfigError, to_dict
+    from harness.config import ConfigError, to_dict
 
     try:
         cfg = method_config(args.method, args.preset, args.overrides, **top)
-        from moser.envs import get_task
+        from harness.envs import get_task
 
         get_task(cfg.task)
     except (ConfigError, UnknownMethodError, KeyError, ValueError) as err:
@@ -52,8 +52,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(to_dict(cfg), indent=2))
         return 0
     run_dir = Path(args.run_dir) if args.run_dir else Path(RunSpec(args.method, cfg.task, cfg.seed, args.preset).run_dir())
-    from moser.trainer import ConfigMismatchError, RunFailedError
-    from reproduce.sweep import LOCK, run_lock
+    from harness.trainer import ConfigMismatchError, RunFailedError
+    from harness.runlock import LOCK, run_lock
 
     run_dir.mkdir(parents=True, exist_ok=True)
     # The sweep's lock: a sweep (or a second `reproduce train`) never trains this directory at

@@ -76,7 +76,8 @@ def run_name(run_dir: str | Path) -> str:
 
 def read_config(run_dir: str | Path):
     """The run's MoserConfig; ViewmapError for a missing directory, a non-run or a non-MOSER run."""
-    from moser.config import ConfigError, MoserConfig, from_dict
+    from harness.config import ConfigError, from_dict
+    from moser.config import MoserConfig
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
@@ -143,8 +144,8 @@ def eval_episode_seed(run_dir: Path, cfg, step: int, evals: int | None) -> int |
     or else the checkpoint's evaluation count minus one. The seed matters beyond qpos/qvel: a reset
     also draws model-level settings (reacher's target position, Jaco's target rotation).
     """
-    from moser.rundir import read_csv
-    from moser.trainer import _episode_seed
+    from harness.rundir import read_csv
+    from harness.trainer import _episode_seed
 
     index = None
     path = run_dir / "eval.csv"
@@ -161,7 +162,7 @@ def load_world_model(run: RunData, device: str = "cpu"):
     """The run's trained world model, in eval mode."""
     import torch
 
-    from moser.envs import get_task
+    from harness.envs import get_task
     from moser.world_model import WorldModel
 
     motor_dim = get_task(run.cfg.task).motor_dim
@@ -189,7 +190,7 @@ def make_grid(bounds, centre: tuple[float, float, float], distances, elevations,
 
     Every pose must lie inside `bounds` (the task's camera box); the first one outside is refused.
     """
-    from moser.envs.tasks import check_pose
+    from harness.envs.tasks import check_pose
 
     for name, values in (("distances", distances), ("elevations", elevations), ("azimuths", azimuths)):
         if len(values) == 0:
@@ -260,7 +261,7 @@ def view_condition(condition: str, pose, bounds, start_pose, n: int):
     """
     import torch
 
-    from moser.envs.camera import SensoryCamera
+    from harness.envs.camera import SensoryCamera
 
     if condition == "none":
         return None
@@ -342,7 +343,7 @@ def score_frames(wm, seq: dict, condition, pixels, icfg) -> dict:
 
 def mine_config(steps: int, seed: int, device: str):
     """MineConfig defaults, but `steps` gradient steps (evaluated every min(100, steps))."""
-    from moser.mine import MineConfig
+    from harness.mine import MineConfig
 
     return MineConfig(steps=steps, eval_every=min(100, steps), seed=seed, device=device)
 
@@ -360,7 +361,7 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
     """
     import torch
 
-    from moser.envs import get_task, make_env
+    from harness.envs import get_task, make_env
 
     cfg = run.cfg
     task = get_task(cfg.task)
@@ -401,7 +402,7 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
                 row[key] = float(np.mean(terms[key]))
                 row[f"{key}_std"] = float(np.std(terms[key]))
             if mine:
-                from moser.mine import estimate_mi
+                from harness.mine import estimate_mi
 
                 res = estimate_mi(frames, states, config=mine_config(mine_steps, seed, device))
                 row["mine_nats"], row["mine_se"] = float(res.mi), float(res.mi_std)
@@ -434,7 +435,7 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
 
 def replay_structure(run: RunData) -> dict | None:
     """reproduce.sensory_replay.reward_structure of the run's sensory replay (None without one)."""
-    from moser.envs import get_task
+    from harness.envs import get_task
     from reproduce.sensory_replay import reward_structure
 
     if run.sensory_replay is None:
@@ -465,7 +466,7 @@ def rank_agreement(rows: list[dict]) -> dict[str, float] | None:
 
 def write_outputs(rows: list[dict], meta: dict, out_dir: str | Path) -> tuple[Path, Path]:
     """<out>/<run>.csv (one row per pose) and <out>/<run>.json (the metadata)."""
-    from moser.rundir import atomic_write_bytes, atomic_write_json
+    from harness.rundir import atomic_write_bytes, atomic_write_json
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -545,7 +546,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # Cheap checks first: the run directory and the grid, before torch loads a checkpoint.
         cfg = read_config(args.run_dir)
-        from moser.envs.tasks import get_task
+        from harness.envs.tasks import get_task
 
         bounds = get_task(cfg.task).bounds
         probe = ((bounds[0][0] + bounds[0][1]) / 2, (bounds[1][0] + bounds[1][1]) / 2, 0.0)

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from moser.envs import make_env
-from moser.replay import rows_for_budget
+from harness.envs import make_env
+from harness.replay import rows_for_budget
 from reproduce.registry import METHODS, get_method, load, method_config
 
 
@@ -101,7 +101,7 @@ def main() -> None:
                   flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    from moser.precision import machine_info
+    from harness.precision import machine_info
 
     meta = {**machine_info(), "load_avg": os.getloadavg(), "time": time.strftime("%Y-%m-%d %H:%M")}
     out.write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")

@@ -51,7 +51,7 @@ class Floor:
         self.data.qpos[:] = env.physics.data.ptr.qpos
         mujoco.mj_forward(self.model, self.data)
         self.n = env.task.action_repeat * env.n_substeps
-        from moser.envs.camera import quality_renderer
+        from harness.envs.camera import quality_renderer
 
         self.renderer = quality_renderer(self.model, env.image_size, quality)
         self.cam = mujoco.MjvCamera()
@@ -77,7 +77,7 @@ class Floor:
 
 
 def bench_one(task: str, quality: str, rounds: int, steps: int, seed: int = 0) -> dict:
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     env = make_env(task, "active", seed=seed, render_quality=quality)
     rng = np.random.default_rng(seed)
@@ -151,7 +151,7 @@ def _best_ms(fn, n: int, repeats: int = 7) -> float:
 def decomposed(task: str, quality: str, seed: int = 0, n: int = 20) -> dict:
     """The layer's own cost without GL noise: env.step with the render stubbed out, minus raw
     physics, over the floor (raw physics + a render-only loop); fastest of several repeats each."""
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     env = make_env(task, "active", seed=seed, render_quality=quality)
     rng = np.random.default_rng(seed)
@@ -184,7 +184,7 @@ def decomposed(task: str, quality: str, seed: int = 0, n: int = 20) -> dict:
 
 def fidelity(task: str, quality: str, steps: int = 100, seed: int = 0) -> dict:
     """How far `quality`'s frames are from "paper"'s: same seed, same random actions, both envs."""
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     envs = [make_env(task, "active", seed=seed, render_quality=q) for q in ("paper", quality)]
     rng = np.random.default_rng(seed)
@@ -204,8 +204,8 @@ def fidelity(task: str, quality: str, steps: int = 100, seed: int = 0) -> dict:
 
 
 def main(argv=None) -> int:
-    from moser.envs import TASKS
-    from moser.envs.camera import RENDER_QUALITIES
+    from harness.envs import TASKS
+    from harness.envs.camera import RENDER_QUALITIES
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     p.add_argument("--tasks", nargs="*", default=list(TASKS))
@@ -239,7 +239,9 @@ def main(argv=None) -> int:
           f"{'met' if worst_dec <= args.target_pct else 'NOT met'} by the decomposed measure)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
+    from harness.precision import machine_info
+
+    meta = {**machine_info(), "python": platform.python_version(), "machine": platform.machine(), "cpus": os.cpu_count(),
             "load_avg": os.getloadavg(), "mujoco_gl": os.environ.get("MUJOCO_GL"),
             "time": time.strftime("%Y-%m-%dT%H:%M:%S"), "command": " ".join(sys.argv)}
     try:

@@ -2,7 +2,7 @@
 
 For each preset: seconds per training update (world model, then motor actor and critic on one
 batch: MoserAgent.train(1)) in each precision, timed in interleaved repetitions (median; wall
-and process-CPU seconds), the per-part breakdown (moser.timing sections, medians: world model
+and process-CPU seconds), the per-part breakdown (harness.timing sections, medians: world model
 forward + backward + step; imagination + actor backward + step; critic backward + step: its
 forward is shared with the actor's loss and counted in the imagination), the speed-up ratios,
 and the release's reference times. Optionally
@@ -95,8 +95,8 @@ def time_updates(agents: dict, updates: int, device: torch.device) -> tuple[dict
 
 
 def time_parts(agents: dict, updates: int) -> dict[str, dict[str, float]]:
-    """Median wall seconds of each part of an update (moser.timing sections), per precision."""
-    from moser.timing import timed_sections
+    """Median wall seconds of each part of an update (harness.timing sections), per precision."""
+    from harness.timing import timed_sections
 
     runs: dict[str, list[dict[str, float]]] = {name: [] for name in agents}
     for _ in range(updates):
@@ -112,7 +112,7 @@ def collection(preset: str, steps: int, task: str = "walker_walk", quality: str 
     the preset's render quality)."""
     from moser.agent import MoserAgent
     from moser.config import make_config
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     cfg = make_config(preset, task=task)
     quality = quality or cfg.render_quality
@@ -166,7 +166,7 @@ def main(argv: list[str] | None = None, device_kind: str = "cpu", default_out: s
     device = torch.device(device_kind)
     if args.threads:
         torch.set_num_threads(args.threads)
-    from moser.precision import bench_precisions, cpu_flags, machine_info, native_bf16
+    from harness.precision import bench_precisions, cpu_flags, machine_info, native_bf16
 
     precisions = bench_precisions(args.precisions, device, log=lambda text: print(text, flush=True))
     meta = {**machine_info(), "machine": platform.platform(), "cpu_count": os.cpu_count(), "torch": torch.__version__,

@@ -1,7 +1,7 @@
 """MINE on correlated Gaussians: estimate vs the exact I = -(d/2) log(1 - rho^2) nats.
 
 X, Y in R^d with unit variances and corr(X_i, Y_i) = rho (independent across i). For each
-(d, rho) the script draws ``--n`` pairs, fits MINE (moser.mine.estimate_mi) and reports the
+(d, rho) the script draws ``--n`` pairs, fits MINE (harness.mine.estimate_mi) and reports the
 held-out DV estimate next to the truth.
 
     python scripts/mine_gaussian_table.py                 # d in 1 2 5 10, rho in .2 .5 .8 .9
@@ -15,15 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 import torch
 
-from moser.rundir import atomic_write_csv
-from moser.mine import MineConfig, estimate_mi, gaussian_pairs
+from harness.rundir import atomic_write_csv
+from harness.mine import MineConfig, estimate_mi, gaussian_pairs
 
 FIELDS = ["d", "rho", "true_mi", "mine_mi", "mine_std", "abs_err", "rel_err", "mi_train",
           "n_pairs", "n_test", "steps", "batch_size", "best_step", "wall_s", "unit"]
@@ -59,14 +58,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"d={d:<3d} rho={rho:<4} true={true:7.4f}  MINE={r.mi:7.4f} +- {r.mi_std:.4f} nats  "
                   f"({r.wall_s:5.1f} s)", flush=True)
     out = Path(a.out)
+    from harness.precision import machine_info
+
     (out / "bench").mkdir(parents=True, exist_ok=True)
     atomic_write_csv(out / "mine_gaussian.csv", FIELDS, rows)
     bench = {
         "what": "MINE (held-out DV, bias-corrected gradient) on correlated Gaussians",
         "config": cfg.__dict__ | {"n_pairs": a.n},
         "total_wall_s": round(time.perf_counter() - t_all, 1),
-        "machine": {"platform": platform.platform(), "python": sys.version.split()[0], "torch": torch.__version__,
-                    "threads": torch.get_num_threads(), "cuda": torch.cuda.is_available(), "cpus": os.cpu_count()},
+        "machine": {**machine_info(), "python": sys.version.split()[0], "threads": torch.get_num_threads()},
         "rows": rows,
     }
     tmp = out / "bench" / "mine_gaussian.json.tmp"

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from moser.envs import make_env
-from moser.envs.camera import RENDER_QUALITIES
-from moser.rundir import atomic_write_csv
-from moser.mine import MineConfig, estimate_mi
+from harness.envs import make_env
+from harness.envs.camera import RENDER_QUALITIES
+from harness.rundir import atomic_write_csv
+from harness.mine import MineConfig, estimate_mi
 
 VIEWS = {
     "above": (1.0, 90.0, -90.0),   # looks straight down on the arena: the informative view
@@ -96,7 +96,9 @@ def main(argv: list[str] | None = None) -> int:
     (out / "bench").mkdir(parents=True, exist_ok=True)
     atomic_write_csv(out / "mine_reacher_views.csv", FIELDS, rows)
     tmp = out / "bench" / "mine_reacher_views.json.tmp"
-    tmp.write_text(json.dumps({"config": cfg.__dict__, "samples": a.samples, "episode_steps": a.episode_steps,
+    from harness.precision import machine_info
+
+    tmp.write_text(json.dumps({"machine": machine_info(), "config": cfg.__dict__, "samples": a.samples, "episode_steps": a.episode_steps,
                                "rows": rows}, indent=1))
     os.replace(tmp, out / "bench" / "mine_reacher_views.json")
     print("\n| view | (d, az, el) | seed | I(O;S) nats | pairs |")

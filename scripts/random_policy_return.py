@@ -10,8 +10,8 @@ import json
 
 import numpy as np
 
-from moser.envs import make_env
-from moser.trainer import _episode_seed
+from harness.envs import make_env
+from harness.trainer import _episode_seed
 
 
 def main() -> None:

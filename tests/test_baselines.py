@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from moser.config import ConfigError
+from harness.config import ConfigError
 from reproduce.registry import METHODS, method_config
 from reproduce.train import main as train_main
 from runtools import check_kill_and_resume, rows, run_train
@@ -112,7 +112,7 @@ def test_camera_from_a_finished_moser_run(tmp_path: Path):
 def test_train_csv_widens_for_newly_declared_metrics_and_refuses_undeclared_ones(tmp_path: Path):
     """A run resumed after its agent declared more metrics keeps every row under a wider header;
     a metric no column is declared for stops the run with a message naming it."""
-    from moser.rundir import CsvLog
+    from harness.rundir import CsvLog
 
     path = tmp_path / "train.csv"
     log = CsvLog(path, ["step", "return"])
@@ -123,7 +123,7 @@ def test_train_csv_widens_for_newly_declared_metrics_and_refuses_undeclared_ones
     log.close()
     assert path.read_text().splitlines() == ["step,return,inverse_loss", "1,2.5,", "2,3,0.25"]
 
-    from moser.trainer import Trainer
+    from harness.trainer import Trainer
 
     class Loud:  # the trainer's row assembly, with an agent reporting an undeclared metric
         updates, metrics = 0, ()

@@ -11,8 +11,8 @@ import torch.nn.functional as F
 
 from baselines.drq import DrqAgent, random_shift
 from baselines.sugarl import sugarl_reward
-from moser.config import SacConfig
-from moser.sac import SAC
+from harness.config import SacConfig
+from harness.sac import SAC
 from reproduce.registry import method_config
 from runtools import check_kill_and_resume, rows, run_train
 

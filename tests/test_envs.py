@@ -8,8 +8,8 @@ import contextlib
 import numpy as np
 import pytest
 
-from moser.envs import TASKS, UnknownTaskError, make_env
-from moser.envs.camera import project
+from harness.envs import TASKS, UnknownTaskError, make_env
+from harness.envs.camera import project
 
 
 @contextlib.contextmanager
@@ -365,7 +365,7 @@ def test_custom_taskspec_with_another_lookat():
 
 
 def test_view_grid_png(tmp_path):
-    from moser.envs.viewgrid import main
+    from harness.envs.viewgrid import main
 
     out = tmp_path / "views.png"
     assert main(["--tasks", "reacher_easy", "--size", "16", "--quality", "fast", "--out", str(out)]) == 0
@@ -422,12 +422,12 @@ def test_fast_is_the_paper_scene_without_shadows_or_reflections():
 
 
 def test_mujoco_imported_first_still_renders_headless():
-    """MuJoCo picks its GL backend at import; moser.envs falls back to EGL if it was too late."""
+    """MuJoCo picks its GL backend at import; harness.envs falls back to EGL if it was too late."""
     import os
     import subprocess
     import sys
 
-    code = ("import mujoco; from moser.envs import make_env; "
+    code = ("import mujoco; from harness.envs import make_env; "
             "e = make_env('reacher_easy', render_quality='fast'); o, _ = e.reset(); "
             "assert o['pixels'].std() > 1; e.close(); print('ok')")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}

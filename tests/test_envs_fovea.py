@@ -1,4 +1,4 @@
-"""The fovea variant (moser/envs/fovea.py), SUGARL's sensory setting: the fovea's moves, the mask,
+"""The fovea variant (harness/envs/fovea.py), SUGARL's sensory setting: the fovea's moves, the mask,
 the frame stack and the PVM max, checked on frames whose pixels encode their coordinates and time;
 SUGARL's grey weights; refusals before anything is built; and the real env's fixed-camera frame."""
 from __future__ import annotations
@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from moser.envs import make_env
-from moser.envs.fovea import FoveaSettings, FovealEnv, mask_outside, move_fovea, to_grey
+from harness.envs import make_env
+from harness.envs.fovea import FoveaSettings, FovealEnv, mask_outside, move_fovea, to_grey
 
 
 def test_relative_moves_are_quarter_room_steps_clipped_to_the_frame():
@@ -99,7 +99,7 @@ def test_observation_is_the_max_over_masked_stacks_of_each_step():
     ({"grey": "yes"}, "fovea.grey"), ({"frame_stack": 2.5}, "fovea.frame_stack"),
 ])
 def test_invalid_fovea_is_refused_before_any_env_is_built(bad, message, monkeypatch):
-    import moser.envs.camera_env as camera_env
+    import harness.envs.camera_env as camera_env
 
     def no_env(*args, **kwargs):
         raise AssertionError("an env was built before the fovea was checked")
@@ -110,7 +110,7 @@ def test_invalid_fovea_is_refused_before_any_env_is_built(bad, message, monkeypa
 
 
 def test_invalid_fovea_is_refused_by_the_config_too():
-    from moser.config import ConfigError
+    from harness.config import ConfigError
     from reproduce.registry import method_config
 
     with pytest.raises(ConfigError, match="smaller than the frame"):

@@ -7,16 +7,16 @@ import sys
 import numpy as np
 import pytest
 
-from moser.envs.camera import SensoryCamera, camera_basis, camera_position
-from moser.envs.tasks import PAPER_BOUNDS, TASKS, UnknownTaskError, floor_bounds, format_task_table, get_task
+from harness.envs.camera import SensoryCamera, camera_basis, camera_position
+from harness.envs.tasks import PAPER_BOUNDS, TASKS, UnknownTaskError, floor_bounds, format_task_table, get_task
 
 ALL = ["cheetah_run", "walker_walk", "reacher_easy", "quadruped_run", "jaco_reach_top_left",
        "jaco_reach_top_right", "jaco_reach_bottom_left", "jaco_reach_bottom_right"]
 
 
 def test_registry_import_is_light():
-    code = ("import sys, os; import moser.envs, moser.envs.tasks; "
-            "from moser.envs import TASKS, get_task, format_task_table; format_task_table(); "
+    code = ("import sys, os; import harness.envs, harness.envs.tasks; "
+            "from harness.envs import TASKS, get_task, format_task_table; format_task_table(); "
             "heavy = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]; "
             "assert not heavy, heavy; print(os.environ['MUJOCO_GL'])")
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
@@ -134,7 +134,8 @@ def test_distance_floor_is_checked_and_becomes_the_lower_bound():
 
 
 def test_scale_and_floor_in_the_run_config():
-    from moser.config import ConfigError, make_config
+    from harness.config import ConfigError
+    from moser.config import make_config
 
     cfg = make_config("smoke", ["sensor_scale=0.5,1,1", "camera.d_min=1"])
     assert cfg.sensor_scale == (0.5, 1.0, 1.0) and cfg.camera.d_min == 1.0

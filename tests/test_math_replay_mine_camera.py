@@ -1,12 +1,12 @@
 """Replay persistence and sampling ranges, MINE's reported bound and gradient, camera bounds.
 
-Protects: moser.replay.SequenceReplay (every column survives flush/load, including a resume
+Protects: harness.replay.SequenceReplay (every column survives flush/load, including a resume
 from an older checkpoint; sampled windows cover exactly the valid starts, oldest and newest
-included, with all columns of a window from the same rows), moser.mine.estimate_mi (the
+included, with all columns of a window from the same rows), harness.mine.estimate_mi (the
 reported `mi` is the DV bound on the test split, recomputed here over all test pairs with the
 fitted network; the bias-corrected gradient is grad mean(T_joint) - grad mean(e^T_marg) / EMA,
 recomputed here from the minibatches and parameters the fit used) and
-moser.envs.camera.SensoryCamera (both bounds of every axis are inclusive).
+harness.envs.camera.SensoryCamera (both bounds of every axis are inclusive).
 """
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import torch
 
-import moser.mine as mine
-from moser.envs.camera import SensoryCamera
-from moser.replay import SequenceReplay
+import harness.mine as mine
+from harness.envs.camera import SensoryCamera
+from harness.replay import SequenceReplay
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py

@@ -16,7 +16,8 @@ import pytest
 import torch
 from torch.distributions import Independent, Normal, TanhTransform, TransformedDistribution
 
-from moser.config import ConfigError, make_config
+from harness.config import ConfigError
+from moser.config import make_config
 from moser.motor import lambda_returns
 from moser.sensory_sac import SensorySAC
 

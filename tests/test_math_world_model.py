@@ -179,7 +179,7 @@ def test_reward_mask_keeps_the_reward_of_a_window_start_that_is_no_episode_start
     truly starts an episode is masked. Expected loss: the mean over the rows named here by hand."""
     import numpy as np
 
-    from moser.replay import SequenceReplay
+    from harness.replay import SequenceReplay
 
     replay = SequenceReplay(16, (3, 64, 64), 2, verbose=False)
     g = np.random.default_rng(0)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from moser.mine import (MineConfig, MineResult, build_statistics_network, estimate_mi, gaussian_mi, gaussian_pairs,
+from harness.mine import (MineConfig, MineResult, build_statistics_network, estimate_mi, gaussian_mi, gaussian_pairs,
                         main)
 
 FAST = dict(steps=600, batch_size=256, lr=1e-3, eval_every=50)

@@ -7,11 +7,12 @@ import numpy as np
 import pytest
 import torch
 
-from moser.config import ConfigError, make_config
+from harness.config import ConfigError
+from moser.config import make_config
 from moser.intrinsic import SensoryBlock, amim_reward, block_reward
 from moser.motor import MotorActorCritic
-from moser.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob
-from moser.replay import ReplayMemoryError, SequenceReplay
+from harness.nets import ConvDecoder, ConvEncoder, gaussian_image_log_prob
+from harness.replay import ReplayMemoryError, SequenceReplay
 from moser.rssm import RSSM, balanced_kl, categorical_entropy, categorical_kl, flatten_time
 from moser.sensory_sac import SensorySAC
 from moser.world_model import Batch, WorldModel

@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 import torch
 
-from moser.config import from_dict
-from moser.replay import rows_for_budget
+from harness.config import from_dict
+from moser.config import MoserConfig
+from harness.replay import rows_for_budget
 from moser.train import build_agent
-from moser.trainer import Trainer
+from harness.trainer import Trainer
 from reproduce.train import main as train_main
 from runtools import check_kill_and_resume, rows as _rows, run_train
 
@@ -49,7 +50,7 @@ def test_env_json_records_the_learning_math_version_across_resumes(reference_run
     first; runs from before the field existed count as version 1."""
     import json
 
-    from moser.rundir import LEARNING_MATH_VERSION, learning_math_history
+    from harness.rundir import LEARNING_MATH_VERSION, learning_math_history
 
     info = json.loads((reference_run / "env.json").read_text())
     assert info["learning_math"] == LEARNING_MATH_VERSION
@@ -82,7 +83,7 @@ def test_resume_restores_sensory_replay_optimisers_and_rng(reference_run: Path, 
     shutil.copytree(reference_run, run)
     (run / "DONE").unlink()
     saved = torch.load(run / "checkpoint.pt", weights_only=False)
-    cfg = from_dict(json.loads((run / "config.json").read_text()))
+    cfg = from_dict(json.loads((run / "config.json").read_text()), MoserConfig)
     trainer = Trainer(cfg, run, build_agent, quiet=True)
     try:
         agent = trainer.agent
@@ -157,8 +158,9 @@ def test_non_finite_loss_stops_and_keeps_the_checkpoint(tmp_path: Path, capsys):
 
 
 def test_an_option_added_later_resumes_only_at_its_old_value(tmp_path: Path):
-    from moser.config import make_config, to_dict
-    from moser.trainer import ConfigMismatchError, check_run_config
+    from harness.config import to_dict
+    from moser.config import make_config
+    from harness.trainer import ConfigMismatchError, check_run_config
 
     saved = to_dict(make_config("smoke"))
     del saved["camera"]["d_min"]  # a run saved before the distance floor existed

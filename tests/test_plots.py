@@ -65,8 +65,8 @@ def test_collect_train_source_keeps_its_columns(tmp_path):
 
 
 def test_kept_columns_are_the_trainers():
-    """VALUE_COLUMNS must stay a subset of moser.trainer's CSV columns (read without importing torch)."""
-    tree = ast.parse((ROOT / "moser" / "trainer.py").read_text())
+    """VALUE_COLUMNS must stay a subset of harness.trainer's CSV columns (read without importing torch)."""
+    tree = ast.parse((ROOT / "harness" / "trainer.py").read_text())
     found = {t.id: ast.literal_eval(node.value) for node in tree.body if isinstance(node, ast.Assign)
              for t in node.targets if isinstance(t, ast.Name) and t.id in ("TRAIN_COLUMNS", "EVAL_COLUMNS")}
     assert set(VALUE_COLUMNS["eval"]) <= set(found["EVAL_COLUMNS"])

@@ -1,4 +1,4 @@
-"""Mixed precision and the speed changes of the update keep the math (moser/precision.py).
+"""Mixed precision and the speed changes of the update keep the math (harness/precision.py).
 
 Protects: the `precision` setting ('auto' follows the CPU flags, unknown names are refused with
 the valid ones listed), bf16 autocast giving the fp32 losses and gradient directions within
@@ -25,12 +25,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-import moser.precision as precision
-from moser.config import ConfigError, make_config
-from moser.mine import MineConfig
+import harness.precision as precision
+from harness.config import ConfigError
+from moser.config import make_config
+from harness.mine import MineConfig
 from moser.motor import MotorActorCritic
-from moser.nets import ConvDecoder
-from moser.precision import autocast, resolve_precision
+from harness.nets import ConvDecoder
+from harness.precision import autocast, resolve_precision
 from moser.rssm import RSSM, flatten_time, sample_onehot
 from moser.world_model import Batch, WorldModel
 
@@ -70,7 +71,7 @@ def test_bf16_on_a_cpu_that_emulates_it_warns_once_at_start(monkeypatch, flags, 
     assert set(info["cpu_flags"]) == {"avx2", "avx512f", "avx512_bf16", "amx_bf16"} and info["cpu_count"] >= 1
     assert info["cpu_flags"]["avx512_bf16"] == ("avx512_bf16" in flags)
 
-    from moser.trainer import Trainer
+    from harness.trainer import Trainer
 
     class Stop(Exception):
         pass
@@ -78,7 +79,7 @@ def test_bf16_on_a_cpu_that_emulates_it_warns_once_at_start(monkeypatch, flags, 
     def stop(*args, **kwargs):
         raise Stop
 
-    monkeypatch.setattr("moser.envs.make_env", stop)  # the trainer's first step after the device
+    monkeypatch.setattr("harness.envs.make_env", stop)  # the trainer's first step after the device
     from moser.config import make_config
 
     with pytest.raises(Stop):
@@ -185,8 +186,8 @@ def _drq_update(dtype, seed: int = 0):
     weights with learning rates 0. Returns scalars, grads, the SAC and the dtypes the encoder's
     convolutions produced."""
     from baselines.drq import make_encoder
-    from moser.config import SacConfig
-    from moser.sac import SAC
+    from harness.config import SacConfig
+    from harness.sac import SAC
 
     torch.manual_seed(seed)
     cfg = SacConfig(hidden=256, batch=16, actor_lr=0.0, critic_lr=0.0, alpha_lr=0.0, init_alpha=0.1)

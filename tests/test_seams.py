@@ -82,9 +82,9 @@ def test_world_model_passes_its_free_nats_to_the_kl(monkeypatch):
 # ----------------------------------------------------------------------------- 2. evaluation
 def test_evaluation_feeds_the_policies_the_normalised_camera_and_takes_the_motor_mode(tmp_path: Path):
     from moser.config import make_config
-    from moser.envs.tasks import get_task
+    from harness.envs.tasks import get_task
     from moser.train import build_agent
-    from moser.trainer import Trainer
+    from harness.trainer import Trainer
 
     cfg = make_config("smoke", task="reacher_easy", eval_episodes=1)
     trainer = Trainer(cfg, tmp_path / "run", build_agent, quiet=True)

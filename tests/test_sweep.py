@@ -33,7 +33,7 @@ def expected_eval_steps(method: str) -> list[int]:
     """Evaluation steps of a smoke run on walker_walk, from the schedule (not from the trainer):
     one evaluation at step 0, then at the first episode end at or past each eval_every multiple,
     and at the end."""
-    from moser.envs.tasks import get_task
+    from harness.envs.tasks import get_task
     from reproduce.registry import method_config
 
     cfg, task = method_config(method, "smoke", task="walker_walk"), get_task("walker_walk")
@@ -212,7 +212,7 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
 
 
 def test_collect_only_draws_unfinished_runs_and_trains_nothing(tmp_path: Path, capsys):
-    from moser.trainer import EVAL_COLUMNS as header
+    from harness.trainer import EVAL_COLUMNS as header
     from reproduce.experiments import plan
 
     specs = plan("precision", "smoke", None, None, None)

@@ -136,7 +136,7 @@ def test_refusals(smoke_run, tmp_path, capsys):
 
 def test_rerendered_states_match_the_env(loaded):
     """Setting a stored qpos + qvel and rendering gives the frame the env rendered at that state."""
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     env = make_env("walker_walk", "active", seed=3, render_quality="fast")
     try:
@@ -157,7 +157,7 @@ def test_rerendered_states_match_the_env(loaded):
 def test_a_wrong_episode_seed_is_detected(loaded, capsys):
     import dataclasses
 
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     env = make_env(loaded.cfg.task, "active", seed=0, render_quality="fast")
     try:
@@ -170,7 +170,7 @@ def test_a_wrong_episode_seed_is_detected(loaded, capsys):
 
 def test_rewards_match_the_agents_block_reward(loaded):
     """A pose's r^s is block_reward of the same frames as one sensory block (the agent's reward)."""
-    from moser.envs import make_env
+    from harness.envs import make_env
     from moser.intrinsic import SensoryBlock, block_reward
 
     wm, cfg = viewmap.load_world_model(loaded), loaded.cfg
@@ -247,7 +247,7 @@ def _entropy_first_class(a: float, k: int) -> float:
 
 def test_frame_dependent_posterior_gives_the_hand_computed_amim(loaded):
     """Logits set by each frame's brightness: AMIM at each pose = -S * mean_t H(alpha * b_t)."""
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     alpha, steps = 12.0, 5
     wm = copy.deepcopy(viewmap.load_world_model(loaded))
@@ -275,7 +275,7 @@ def test_frame_dependent_posterior_gives_the_hand_computed_amim(loaded):
 def test_filter_is_the_agents(loaded):
     """filter_sequence gives MoserAgent's posteriors on the same frames (its eval generator, same seed)."""
     from moser.agent import MoserAgent
-    from moser.envs import make_env
+    from harness.envs import make_env
 
     cfg, n, pose = loaded.cfg, 12, (3.0, 120.0, -20.0)
     env = make_env(cfg.task, "active", seed=0, render_quality=cfg.render_quality)

@@ -3,7 +3,7 @@ with 95% stratified-bootstrap confidence intervals over seeds.
 
 Scores: the final evaluation of each run (its mean return over evaluation episodes, so the
 bootstrap resamples seeds, never episodes), divided by the task's maximum return
-(moser.envs.tasks return_normaliser: 1000 DMC, 250 Jaco). `np.random` is seeded before every
+(harness.envs.tasks return_normaliser: 1000 DMC, 250 Jaco). `np.random` is seeded before every
 estimate (rliable's StratifiedBootstrap draws from the global generator), so the figure and its
 numbers regenerate identically.
 """
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from moser.envs.tasks import TASKS
+from harness.envs.tasks import TASKS
 from reproduce.experiments import JACO_TASKS
 from reproduce.figures.common import (Options, PlotError, empty_panel, final_rows, label_colours, plt, profile_note, save, suptitle,
                                       write_table)

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from moser.config import ADDED_OPTIONS, RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
-from moser.replay import rows_for_budget
-from moser.rundir import (CsvLog, atomic_savez, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info,
+from harness.config import RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
+from harness.replay import rows_for_budget
+from harness.rundir import (CsvLog, atomic_savez, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info,
                           learning_math_history, read_csv, trim_csv)
 
 TRAIN_COLUMNS = [
@@ -72,7 +72,7 @@ def check_run_config(run_dir: Path, cfg: RunConfig) -> None:
     """Refuse to resume `run_dir` with a config that differs from its saved one.
 
     Allowed: the RESUMABLE_CHANGES fields, and options added after the run was saved
-    (ADDED_OPTIONS) when they keep the value that computes what the run did.
+    (the config class's added_options()) when they keep the value that computes what the run did.
     """
     path = Path(run_dir) / "config.json"
     if not path.exists():
@@ -82,8 +82,9 @@ def check_run_config(run_dir: Path, cfg: RunConfig) -> None:
         old = json.loads(path.read_text())
     except json.JSONDecodeError as err:
         raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
+    added = type(cfg).added_options()
     diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES
-             and not (_get(old, k) == "<missing>" and k in ADDED_OPTIONS and _get(new, k) == ADDED_OPTIONS[k])]
+             and not (_get(old, k) == "<missing>" and k in added and _get(new, k) == added[k])]
     if diffs:
         detail = ", ".join(f"{k}: {_get(old, k)!r} -> {_get(new, k)!r}" for k in diffs[:8])
         raise ConfigMismatchError(
@@ -95,7 +96,7 @@ class Trainer:
     """Runs one (method, task, seed) in `run_dir`, resuming from its checkpoint when present."""
 
     def __init__(self, cfg: RunConfig, run_dir: str | Path, make_agent, env_variant: str = "active", quiet: bool = False):
-        from moser.envs import make_env  # dm_control is imported only when training
+        from harness.envs import make_env  # dm_control is imported only when training
 
         self.cfg, self.run_dir, self.quiet = cfg, Path(run_dir), quiet
         self.run_dir.mkdir(parents=True, exist_ok=True)
@@ -103,7 +104,7 @@ class Trainer:
         if cfg.threads:
             torch.set_num_threads(cfg.threads)
         self.device = resolve_device(cfg.device)
-        from moser.precision import emulated_bf16_warning
+        from harness.precision import emulated_bf16_warning
 
         warning = emulated_bf16_warning(cfg.precision, self.device)
         if warning:
@@ -148,7 +149,7 @@ class Trainer:
         info["first_git_sha"] = previous.get("first_git_sha", previous.get("git_sha")) if previous else info["git_sha"]
         if len(info["learning_math_history"]) > 1:
             self._log(f"[resume] this run trained under learning-math versions {info['learning_math_history']} "
-                      "(moser/rundir.py LEARNING_MATH_VERSION); its results mix them")
+                      "(harness/rundir.py LEARNING_MATH_VERSION); its results mix them")
         atomic_write_json(env_path, info)
 
     def _resume(self) -> None:
@@ -382,3 +383,8 @@ def _get(d: dict, dotted: str) -> Any:
     for part in dotted.split("."):
         d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
     return d
+
+
+def train(cfg: RunConfig, run_dir: str | Path, make_agent, quiet: bool = False, env_variant: str = "active") -> dict:
+    """Train (or resume) one run of any method; returns the last evaluation row."""
+    return Trainer(cfg, run_dir, make_agent, env_variant=env_variant, quiet=quiet).run()

@@ -22,9 +22,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from moser.config import SacConfig
-from moser.nets import mlp
-from moser.precision import autocast, upcast
+from harness.config import SacConfig
+from harness.nets import mlp
+from harness.precision import autocast, upcast
 
 
 def tanh_gaussian_log_prob(pre: torch.Tensor, mu: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -97,7 +97,7 @@ class SAC(nn.Module):
     own critic MLP on (s, that part) and its own actor head; Q is the sum over parts of each part's
     min over the twins. None: one critic MLP on (s, a) and one actor MLP.
     autocast_dtype: torch.bfloat16 runs the encoder, critics and actor under autocast
-    (moser/precision.py) and casts their outputs to fp32, so targets, losses, log-probabilities
+    (harness/precision.py) and casts their outputs to fp32, so targets, losses, log-probabilities
     and the temperature stay fp32; None (the default) is plain fp32.
     """
 

@@ -1,7 +1,7 @@
 """DeepMind Control Suite tasks as dm_env environments for the camera env (imports dm_control)."""
 from __future__ import annotations
 
-from moser.envs.tasks import TaskSpec
+from harness.envs.tasks import TaskSpec
 
 
 def load_dmc(spec: TaskSpec, seed: int):

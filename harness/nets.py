@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from moser.precision import upcast
+from harness.precision import upcast
 
 
 def mlp(inp: int, hidden: int, layers: int, out: int, act: type[nn.Module] = nn.ELU) -> nn.Sequential:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from moser.envs.tasks import TaskSpec
+from harness.envs.tasks import TaskSpec
 
 _TARGET_RADIUS = 0.05
 _PROP_Z = 0.001

@@ -1,6 +1,6 @@
 """Camera-controllable environments (gymnasium API) for MOSER and its baselines.
 
-    from moser.envs import make_env, TASKS, get_task
+    from harness.envs import make_env, TASKS, get_task
     env = make_env("walker_walk", "active", seed=0)
     obs, info = env.reset()
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
@@ -15,7 +15,7 @@ import os
 # Must happen before anything imports mujoco; a value the user set wins.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from moser.envs.tasks import TASKS, TaskSpec, UnknownTaskError, format_task_table, get_task  # noqa: E402
+from harness.envs.tasks import TASKS, TaskSpec, UnknownTaskError, format_task_table, get_task  # noqa: E402
 
 __all__ = ["make_env", "TASKS", "TaskSpec", "UnknownTaskError", "get_task", "format_task_table"]
 
@@ -37,7 +37,7 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
     variant: "active" (motor + 3-d sensory action), "fixed" (one view: camera_pose=(d, az, el),
         camera=MJCF id/name, or the task's fixed_camera), "multiview" (the task's two views
         stacked on the channel axis: pixels (6, H, W)), "fovea" (SUGARL's setting: a 2-d sensory
-        action moves a masked crop over the fixed view; moser/envs/fovea.py).
+        action moves a masked crop over the fixed view; harness/envs/fovea.py).
     render_quality: "paper" (default scene), "paper-1k" (the same with a 1024^2 shadow map) or
         "fast" (shadows and reflections off).
     sensor_every, sensor_scale, bounds: override the registry's k, scale and camera bounds; the
@@ -47,11 +47,11 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
     out_of_bounds: "reset" (release behaviour: back to the start pose, and
         info["sensor_terminal"]) or "clip".
     camera_pose: for "active", overrides the start pose; for "fixed" and "fovea", the view's pose.
-    fovea: the "fovea" variant's moser.envs.fovea.FoveaSettings (or a dict of its fields); default
+    fovea: the "fovea" variant's harness.envs.fovea.FoveaSettings (or a dict of its fields); default
         SUGARL's DMC settings. Its obs_size replaces image_size.
     Raises ValueError (UnknownTaskError for an unknown task) on bad arguments.
     """
-    from moser.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
+    from harness.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
 
     spec = get_task(task)
     # Cheap checks first, so a typo fails before dm_control loads.
@@ -62,10 +62,10 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
     if sensor_every is not None and (not isinstance(sensor_every, int) or isinstance(sensor_every, bool)
                                      or sensor_every < 1):
         raise ValueError(f"sensor_every (k) must be an int >= 1; got {sensor_every!r}")
-    from moser.envs.camera_env import CameraEnv
+    from harness.envs.camera_env import CameraEnv
 
     if variant == "fovea":
-        from moser.envs.fovea import FoveaSettings, FovealEnv, check_fovea
+        from harness.envs.fovea import FoveaSettings, FovealEnv, check_fovea
 
         settings = check_fovea(FoveaSettings(**fovea) if isinstance(fovea, dict) else (fovea or FoveaSettings()))
         base = CameraEnv(spec, "fixed", seed, render_quality=render_quality, image_size=settings.obs_size,

@@ -27,7 +27,7 @@ from typing import Any, BinaryIO, Iterator
 import numpy as np
 import torch
 
-from moser.precision import CPU_BF16_FLAGS, cpu_flags, precision_name, resolve_precision
+from harness.precision import CPU_BF16_FLAGS, cpu_flags, precision_name, resolve_precision
 
 
 @contextmanager

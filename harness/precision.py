@@ -10,7 +10,7 @@ losses, distributions, KL terms, entropies, log-likelihoods and returns. bf16 ha
 so no loss scaling is needed.
 
 MOSER's world model and motor actor-critic (and the Dreamer baselines built on them), the SAC of the
-DrQ family (moser/sac.py: encoder, critics, actor) and MINE's
+DrQ family (harness/sac.py: encoder, critics, actor) and MINE's
 statistics network use this module; a new method should too.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 
-from moser.config import PRECISIONS
+from harness.config import PRECISIONS
 
 CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 _DTYPES = {"fp32": None, "bf16": torch.bfloat16}

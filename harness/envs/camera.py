@@ -15,7 +15,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from moser.envs.tasks import Bounds, Pose, check_pose, check_scale
+from harness.envs.tasks import Bounds, Pose, check_pose, check_scale
 
 OUT_OF_BOUNDS_MODES = ("reset", "clip")
 RENDER_QUALITIES = ("paper", "paper-1k", "fast")
@@ -180,7 +180,7 @@ class FrameRenderer:
             raise RuntimeError(
                 f"could not create a MuJoCo OpenGL context ({type(err).__name__}: {err}). "
                 "MuJoCo picks its GL backend when it is first imported: set MUJOCO_GL=egl (headless) "
-                "in the environment, or import moser.envs before mujoco/dm_control "
+                "in the environment, or import harness.envs before mujoco/dm_control "
                 f"(MUJOCO_GL here: {os.environ.get('MUJOCO_GL')!r}; a value set after mujoco was "
                 "imported has no effect)") from err
         self._cam = mujoco.MjvCamera()

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from moser.envs.camera import RENDER_QUALITIES
+from harness.envs.camera import RENDER_QUALITIES
 
 
 def grid_poses(start, bounds) -> list[tuple[str, tuple[float, float, float]]]:
@@ -28,7 +28,7 @@ def grid_poses(start, bounds) -> list[tuple[str, tuple[float, float, float]]]:
 
 def render_grid(tasks=None, size: int = 64, quality: str = "paper", settle: int = 0, seed: int = 0):
     """{task: [(label, pose, (3, size, size) uint8 frame), ...]} for every task in `tasks`."""
-    from moser.envs import TASKS, make_env
+    from harness.envs import TASKS, make_env
 
     out = {}
     for name in tasks or list(TASKS):
@@ -78,7 +78,7 @@ def save_grid(frames: dict, path: str | Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     """CLI entry point of `reproduce views`."""
-    from moser.envs import TASKS
+    from harness.envs import TASKS
 
     p = argparse.ArgumentParser(prog="reproduce views", description=__doc__.splitlines()[0])
     p.add_argument("--tasks", nargs="*", default=None, help=f"default: all of {', '.join(TASKS)}")

@@ -40,8 +40,8 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from moser.config import PRECISIONS
-from moser.precision import autocast, resolve_precision
+from harness.config import PRECISIONS
+from harness.precision import autocast, resolve_precision
 
 LOSSES = ("mine", "mine_biased", "fdiv")
 NATS_PER_BIT = math.log(2.0)
@@ -96,7 +96,7 @@ class MineConfig:
     device: str = "auto"
     """'auto' picks CUDA when available, else CPU; or any torch device string."""
     precision: str = "fp32"
-    """Arithmetic of the statistics network's training forward (moser/precision.py): 'fp32',
+    """Arithmetic of the statistics network's training forward (harness/precision.py): 'fp32',
     'bf16' (autocast; T, the log-mean-exp and the moving average stay fp32) or 'auto' (bf16
     where the device computes it natively). Held-out scores and the reported bound are always
     computed in fp32. fp32 by default: the published MINE tables were made with it."""

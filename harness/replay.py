@@ -13,14 +13,33 @@ its checkpoint).
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import psutil
 import torch
 
-from moser.rundir import atomic_savez
-from moser.world_model import Batch
+from harness.rundir import atomic_savez
+
+@dataclass
+class Batch:
+    """A time-major batch of sequences from the replay, on the model's device."""
+
+    pixels: torch.Tensor  # (T, B, C, H, W) uint8
+    action: torch.Tensor  # (T, B, A) motor action that led to this obs (zeros where is_first)
+    reward: torch.Tensor  # (T, B) reward that arrived with this obs
+    is_first: torch.Tensor  # (T, B) 1.0 at episode starts
+    condition: torch.Tensor  # (T, B, 3) sensory action in effect, or (T, B, 3) camera state
+    reward_mask: torch.Tensor | None = None
+    """(T, B) 1.0 where `reward` is a real transition's reward, 0.0 at true episode starts. It is kept
+    apart from is_first because the replay forces is_first at the start of every sampled window (the
+    RSSM restarts there) while that row's reward is still real. None: 1 - is_first (hand-built batches)."""
+
+    def reward_weights(self) -> torch.Tensor:
+        """The reward loss's per-row weights (see reward_mask)."""
+        return (1.0 - self.is_first.float()) if self.reward_mask is None else self.reward_mask.float()
+
 
 _CHUNK = re.compile(r"chunk_(\d{10})_(\d{10})\.npz$")
 

@@ -13,14 +13,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from moser.envs.camera import FrameRenderer, SensoryCamera
-from moser.envs.tasks import TaskSpec, check_bounds, check_pose, check_scale, floor_bounds
+from harness.envs.camera import FrameRenderer, SensoryCamera
+from harness.envs.tasks import TaskSpec, check_bounds, check_pose, check_scale, floor_bounds
 
 VARIANTS = ("active", "fixed", "multiview")
 
 
 class CameraEnv(gym.Env):
-    """See moser.envs.make_env for the arguments and docs/envs.md for the conventions."""
+    """See harness.envs.make_env for the arguments and docs/envs.md for the conventions."""
 
     metadata = {"render_modes": []}
 
@@ -73,11 +73,11 @@ class CameraEnv(gym.Env):
         self._extra: dict[int, FrameRenderer] = {}
 
         if spec.suite == "dmc":
-            from moser.envs.dmc import load_dmc, reseed_dmc, substeps_dmc
+            from harness.envs.dmc import load_dmc, reseed_dmc, substeps_dmc
             self._env = load_dmc(spec, self._seed)
             self._reseed, self.n_substeps = reseed_dmc, substeps_dmc(self._env)
         else:
-            from moser.envs.jaco import load_jaco, reseed_jaco, substeps_jaco
+            from harness.envs.jaco import load_jaco, reseed_jaco, substeps_jaco
             self._env = load_jaco(spec, self._seed)
             self._reseed, self.n_substeps = reseed_jaco, substeps_jaco(self._env)
         self.physics = self._env.physics

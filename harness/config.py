@@ -1,0 +1,335 @@
+"""Run configs of the shared harness: the run-level settings every method shares, strict
+frozen dataclasses with named presets and dotted overrides, and their checks.
+
+A method's config extends RunConfig (moser/config.py, baselines/drq.py, baselines/sugarl.py), adds
+its own groups, and checks itself in `check()` (each class calls super().check()); `validate`
+runs the run-level checks and then the method's. A run directory stores the resolved config
+first, so a resumed run can refuse a changed one (harness/trainer.py check_run_config).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, ClassVar
+
+@dataclass(frozen=True)
+class SacConfig:
+    """Soft actor-critic (harness/sac.py): the sensory policy, DrQ's motor SAC, MF-joint, SUGARL and
+    the Fig. 1 state teacher all use it."""
+
+    hidden: int = 256
+    """Width of the hidden layers of actor and critics."""
+    layers: int = 2
+    """Hidden layers of actor and critics."""
+    batch: int = 256
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-4
+    alpha_lr: float = 1e-4
+    init_alpha: float = 0.1
+    """Initial entropy temperature."""
+    target_entropy: float | None = None
+    """None: -|A| (the usual choice)."""
+    tau: float = 0.005
+    """Polyak rate of the target critics (and of the target encoder, when there is one)."""
+    gamma: float = 0.99
+    log_std_min: float = -5.0
+    log_std_max: float = 2.0
+    actor_update_every: int = 1
+    """Critic updates per actor and temperature update (DrQ: 2)."""
+    target_update_every: int = 1
+    """Critic updates per Polyak step (DrQ: 2)."""
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """The camera of a fixed-view run (the `fixed` env variant: DreamerV2, DrQ, Fig. 7).
+
+    At most one of `mjcf`, `pose` and `from_run` is set; none means the task's default view
+    (MJCF camera 0; quadruped 2).
+    """
+
+    mjcf: int | None = None
+    """An MJCF camera id of the task's model (`reproduce views` shows them)."""
+    pose: tuple[float, float, float] | None = None
+    """A free camera (distance, azimuth, elevation in degrees) looking at the task's look-at point,
+    inside the task's camera bounds; on the command line `camera.pose=3,90,-45`."""
+    from_run: str | None = None
+    """A finished MOSER run directory: its final evaluation camera becomes `pose` (Fig. 7)."""
+    d_min: float | None = None
+    """A distance floor for the moving camera (active variant): below it the camera is out of
+    bounds (reset or clip). None keeps the task's bounds (d >= 0)."""
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What every method's run shares: task, seed, budget, schedule, evaluation, checkpoints,
+    device and rendering. The trainer reads only these; a method's config extends it."""
+
+    task: str = "walker_walk"
+    """Task registry name (`reproduce list`)."""
+    seed: int = 0
+    total_env_steps: int = 1_000_000
+    """Environment (control) steps; one agent step is action_repeat of them."""
+    seed_env_steps: int = 5000
+    """Uniform-random motor actions with the camera at the start pose before training (release)."""
+    train_every: int = 500
+    """Agent steps between training phases (release: one 1000-env-step episode)."""
+    updates_per_train: int = 100
+    """Gradient updates per training phase."""
+    eval_every_env_steps: int = 10_000
+    eval_episodes: int = 10
+    replay_capacity: int = 1_000_000
+    """Agent steps kept in the replay (capped at what the run adds)."""
+    sensor_every: int | None = None
+    """k: agent steps between sensory actions; None takes the task's registry value."""
+    sensor_scale: float | tuple[float, float, float] | None = None
+    """Sensory action scale: one number for all axes (the release) or three (distance units,
+    degrees, degrees), e.g. sensor_scale=0.1,1,1; None takes the task's registry value."""
+    out_of_bounds: str = "reset"
+    """Camera leaving the box: 'reset' (the release: back to the start pose, sensory episode ends)
+    or 'clip'."""
+    render_quality: str = "paper"
+    """'paper' (default scene, the release's frames), 'paper-1k' (the same with a 1024^2 shadow
+    map: near-identical 64x64 frames, faster on a software GL) or 'fast' (no shadows or reflections)."""
+    checkpoint_every_env_steps: int = 50_000
+    """Checkpoints are also written after every evaluation and at the end."""
+    save_video: bool = False
+    """Write a GIF of the first evaluation episode: the agent's view beside a fixed third-person view."""
+    device: str = "auto"
+    """'auto' (CUDA when available), 'cpu' or 'cuda'."""
+    threads: int = 0
+    """torch CPU threads; 0 leaves torch's default. Batch-1 acting with small nets runs much
+    faster on one thread when the cores are shared (measured: 10x in smoke runs)."""
+    precision: str = "auto"
+    """Arithmetic of the training updates (harness/precision.py): 'fp32'; 'bf16' (autocast: matrix
+    products and convolutions in bf16, fp32 master weights, losses, distributions and returns in
+    fp32); 'auto' = bf16 where the device computes it natively (CUDA of compute capability >= 8,
+    or a CPU with amx_bf16 or avx512_bf16), fp32 elsewhere. The Dreamer-family updates (MOSER,
+    DreamerV2, MB-*) honour it; acting and intrinsic rewards run in fp32. Not in Table 3; the
+    release runs fp32, DreamerV2's official code mixed precision."""
+    log_every_episodes: int = 1
+    camera: CameraConfig = field(default_factory=CameraConfig)
+
+    ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"camera.d_min": None}
+    """Options added after runs already existed, with the value that computes what those runs did:
+    a saved config without the key resumes when the new config has exactly this value. A method's
+    config adds its own (added_options() merges them over the class hierarchy)."""
+
+    def env_options(self, variant: str) -> dict[str, Any]:
+        """Extra make_env arguments a method's config gives its env variant (SUGARL: the fovea)."""
+        return {}
+
+    def check(self) -> None:
+        """A method's own checks, run by `validate` after the run-level ones: a subclass raises
+        ValueError (or ConfigError) for a value that cannot work and calls super().check()."""
+
+    @classmethod
+    def added_options(cls) -> dict[str, Any]:
+        """ADDED_OPTIONS of this class and every base, the most derived winning."""
+        merged: dict[str, Any] = {}
+        for klass in reversed(cls.__mro__):
+            merged.update(vars(klass).get("ADDED_OPTIONS", {}))
+        return merged
+
+# Fields a resumed run may change without being refused: they extend or describe a run but do
+# not change what has been computed so far.
+RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video", "precision"})
+
+PRECISIONS = ("auto", "fp32", "bf16")
+"""Valid values of RunConfig.precision (and of MINE's precision)."""
+class ConfigError(ValueError):
+    """A malformed preset name, override or config value."""
+
+
+def _merge(cfg: Any, updates: dict[str, Any], where: str = "") -> Any:
+    """Return a copy of dataclass `cfg` with nested `updates` applied, refusing unknown keys."""
+    known = {f.name: f for f in fields(cfg)}
+    changes = {}
+    for key, value in updates.items():
+        if key not in known:
+            raise ConfigError(f"unknown option {where + key!r}; valid: {', '.join(where + k for k in known)}")
+        current = getattr(cfg, key)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ConfigError(f"option {where + key!r} is a group; set its fields, e.g. {where + key}.<field>=...")
+            changes[key] = _merge(current, value, where + key + ".")
+        else:
+            changes[key] = _coerce(value, current, where + key)
+    return replace(cfg, **changes)
+
+
+def _coerce(value: Any, current: Any, name: str) -> Any:
+    """Parse a CLI string into the type of the field's current value ('3,90,-45' -> a tuple)."""
+    if not isinstance(value, str) or isinstance(current, str):
+        return tuple(value) if isinstance(value, list) else value
+    text = value.strip()
+    if text.lower() in ("none", "null"):
+        return None
+    if "," in text:
+        try:
+            return tuple(float(x) for x in text.split(","))
+        except ValueError:
+            raise ConfigError(f"option {name!r} takes numbers separated by commas, got {value!r}") from None
+    if isinstance(current, bool):
+        if text.lower() in ("1", "true", "yes", "on"):
+            return True
+        if text.lower() in ("0", "false", "no", "off"):
+            return False
+        raise ConfigError(f"option {name!r} takes true/false, got {value!r}")
+    try:
+        number = float(text)
+    except ValueError:
+        if current is None:
+            return text
+        raise ConfigError(f"option {name!r} takes a number, got {value!r}") from None
+    if isinstance(current, int) or (current is None and number.is_integer() and "." not in text and "e" not in text):
+        if not number.is_integer():
+            raise ConfigError(f"option {name!r} takes an integer, got {value!r}")
+        return int(number)
+    return number
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """Turn ['model.deter=128', 'seed=3'] into a nested dict."""
+    nested: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r} must look like key=value (e.g. model.deter=128)")
+        key, value = item.split("=", 1)
+        parts = key.strip().split(".")
+        node = nested
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {item!r} conflicts with an earlier one")
+        node[parts[-1]] = value
+    return nested
+
+
+def build_config(cls: type, presets: dict[str, dict[str, Any]], preset: str = "paper",
+                 overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> Any:
+    """A validated config of dataclass `cls` from a preset name, dotted overrides and keyword fields.
+
+    Every method's config is built here: MOSER's (make_config) and the baselines'.
+    """
+    if preset not in presets:
+        raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(presets)}")
+    cfg = _merge(cls(), presets[preset])
+    if overrides:
+        cfg = _merge(cfg, parse_overrides(overrides) if isinstance(overrides, list) else overrides)
+    if top:
+        cfg = _merge(cfg, top)
+    cfg = resolve_camera(cfg)
+    validate(cfg)
+    return cfg
+
+
+def resolve_camera(cfg: Any) -> Any:
+    """Fill camera.pose from camera.from_run: the final evaluation camera of a finished run."""
+    cam = cfg.camera
+    if cam.from_run is None:
+        return cfg
+    import csv
+    from pathlib import Path
+
+    run = Path(cam.from_run)
+    if not (run / "DONE").exists() or not (run / "eval.csv").exists():
+        raise ConfigError(f"camera.from_run={cam.from_run!r} is not a finished run (no DONE and eval.csv there)")
+    with open(run / "eval.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    try:
+        pose = tuple(float(rows[-1][f"final_camera_{axis}"]) for axis in ("d", "az", "el"))
+    except (IndexError, KeyError, ValueError):
+        raise ConfigError(f"{run / 'eval.csv'} has no final_camera_d/az/el in its last row") from None
+    if cam.pose is not None and tuple(cam.pose) != pose:
+        raise ConfigError(f"camera.pose={cam.pose} contradicts camera.from_run (its final camera is {pose})")
+    return replace(cfg, camera=replace(cam, pose=pose))
+
+
+def validate(cfg: RunConfig) -> None:
+    """Raise ConfigError for values that cannot work: the run-level checks, then the method's own
+    (`cfg.check()`, which each config class chains with super().check())."""
+    from harness.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
+
+    choices = {"out_of_bounds": OUT_OF_BOUNDS_MODES, "render_quality": RENDER_QUALITIES,
+               "device": ("auto", "cpu", "cuda"), "precision": PRECISIONS}
+    for name, valid in choices.items():
+        if getattr(cfg, name) not in valid:
+            raise ConfigError(f"{name}={getattr(cfg, name)!r} is not one of {', '.join(valid)}")
+    positive = {"total_env_steps": cfg.total_env_steps, "train_every": cfg.train_every,
+                "eval_every_env_steps": cfg.eval_every_env_steps, "eval_episodes": cfg.eval_episodes,
+                "replay_capacity": cfg.replay_capacity, "checkpoint_every_env_steps": cfg.checkpoint_every_env_steps}
+    for key, value in positive.items():
+        if value < 1:
+            raise ConfigError(f"{key} must be >= 1, got {value}")
+    if cfg.sensor_every is not None and cfg.sensor_every < 1:
+        raise ConfigError(f"sensor_every (k) must be >= 1, got {cfg.sensor_every}")
+    if cfg.seed_env_steps < 0 or cfg.updates_per_train < 0:
+        raise ConfigError("seed_env_steps and updates_per_train must be >= 0")
+    _validate_camera(cfg)
+    try:
+        cfg.check()
+    except ConfigError:
+        raise
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+
+
+def check_positive(cfg: Any, dotted: tuple[str, ...]) -> None:
+    """ConfigError naming the first of the dotted fields of `cfg` below 1."""
+    for name in dotted:
+        node = cfg
+        for part in name.split("."):
+            node = getattr(node, part)
+        if node < 1:
+            raise ConfigError(f"{name} must be >= 1, got {node}")
+
+
+def _validate_camera(cfg: RunConfig) -> None:
+    from harness.envs.tasks import UnknownTaskError, check_pose, check_scale, floor_bounds, get_task  # no dm_control
+
+    cam = cfg.camera
+    try:
+        task = get_task(cfg.task)
+    except UnknownTaskError:
+        task = None  # the unknown task is reported by the caller, with the list of known ones
+    try:
+        if cfg.sensor_scale is not None:
+            check_scale(cfg.sensor_scale)
+        if cam.d_min is not None and task is not None:
+            floor_bounds(task.bounds, cam.d_min, cam.pose or task.start_pose)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    if cam.mjcf is not None and cam.pose is not None:
+        raise ConfigError("give camera.mjcf (an MJCF camera id) or camera.pose / camera.from_run, not both")
+    if cam.mjcf is not None and (not isinstance(cam.mjcf, int) or isinstance(cam.mjcf, bool) or cam.mjcf < 0):
+        raise ConfigError(f"camera.mjcf must be an MJCF camera id >= 0, got {cam.mjcf!r}")
+    if cam.pose is not None and task is not None:
+        try:
+            check_pose(cam.pose, task.bounds, "camera.pose")
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+
+
+def to_dict(cfg: RunConfig) -> dict[str, Any]:
+    """Plain nested dict of a config (JSON-ready)."""
+    return dataclasses.asdict(cfg)
+
+
+def from_dict(data: dict[str, Any], cls: type) -> Any:
+    """Inverse of to_dict; refuses unknown keys."""
+    cfg = _merge(cls(), data)
+    validate(cfg)
+    return cfg
+
+
+def config_diff(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two nested config dicts."""
+    keys = sorted(set(old) | set(new))
+    diffs = []
+    for key in keys:
+        a, b = old.get(key, "<missing>"), new.get(key, "<missing>")
+        if isinstance(a, dict) and isinstance(b, dict):
+            diffs += config_diff(a, b, prefix + key + ".")
+        elif json.dumps(a) != json.dumps(b):
+            diffs.append(prefix + key)
+    return diffs
