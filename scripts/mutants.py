@@ -97,7 +97,7 @@ MUTANTS: list[M] = [
     M("kl_direction", "moser/rssm.py", "return (lp.exp() * (lp - rp)).sum(-1).sum(-1)", "return (rp.exp() * (rp - lp)).sum(-1).sum(-1)", WM, "categorical KL computed the wrong way round"),
     M("rssm_no_reset", "moser/rssm.py", "keep = (1.0 - is_first.float()).unsqueeze(-1)", "keep = torch.ones_like(is_first.float()).unsqueeze(-1)", WM, "no state reset at is_first"),
     M("rssm_action_kept", "moser/rssm.py", "action = action * keep", "action = action", WM, "previous action not zeroed at is_first"),
-    M("reward_mask_dropped", "moser/world_model.py", "(1.0 - self.is_first.float()) if self.reward_mask is None else self.reward_mask.float()", "torch.ones_like(self.is_first.float())", WM, "first-step rewards not masked"),
+    M("reward_mask_dropped", "harness/replay.py", "(1.0 - self.is_first.float()) if self.reward_mask is None else self.reward_mask.float()", "torch.ones_like(self.is_first.float())", WM, "first-step rewards not masked"),
     M("reward_mask_is_reset_flag", "moser/world_model.py", "valid = batch.reward_weights()", "valid = 1.0 - batch.is_first.float()", WM, "reward mask follows the RSSM reset flag (drops every window's first reward)"),
     M("replay_mask_from_forced_first", "harness/replay.py", "reward_mask=torch.as_tensor(1.0 - true_first)", "reward_mask=torch.as_tensor(1.0 - first)", WM, "replay's reward mask includes the forced window start"),
     # --- motor actor-critic (motor.py)
