@@ -49,9 +49,19 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Dispatch `reproduce <command> ...` to the command's module."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+DEBUG_ENV = "REPRODUCE_DEBUG"
+"""Set (to anything but 0) to see the traceback of an error instead of its one line; or pass --debug."""
+
+
+def one_line(err: BaseException) -> str:
+    """An error as one line: its message (its type's name where it has none), newlines folded."""
+    text = " ".join(str(err).split()) or type(err).__name__
+    if isinstance(err, KeyError) and text.startswith("'") and text.endswith("'"):
+        text = text[1:-1]  # KeyError's quotes around the message
+    return text
+
+
+def _dispatch(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
         return 0
@@ -70,6 +80,44 @@ def main(argv: list[str] | None = None) -> int:
     module_name, func_name = target.split(":")
     func = getattr(importlib.import_module(module_name), func_name)
     return int(func(rest) or 0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Dispatch `reproduce <command> ...` to the command's module, inside the one error boundary:
+    any error becomes `reproduce <command>: error: <one line>` and exit 2 (with --debug or
+    REPRODUCE_DEBUG=1 the traceback instead); a reader that closed the pipe (`| head`) ends the
+    output quietly; Ctrl-C says how to resume. Results and run directories are left as they were:
+    every writer of theirs replaces files atomically."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv or os.environ.get(DEBUG_ENV, "0") not in ("", "0")
+    argv = [a for a in argv if a != "--debug"]
+    command = argv[0] if argv and not argv[0].startswith("-") else ""
+    prefix = f"reproduce {command}".rstrip()
+    try:
+        code = _dispatch(argv)
+        sys.stdout.flush()  # a closed pipe shows here, inside the boundary
+        return code
+    except BrokenPipeError:
+        try:  # nothing more can be written to stdout; keep Python's exit flush from failing too
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except OSError:
+            pass
+        return 0
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(f"{prefix}: interrupted; rerun the same command to resume (runs continue from their checkpoints)",
+              file=sys.stderr)
+        return 130
+    except SystemExit:
+        raise
+    except Exception as err:  # noqa: BLE001 - the one boundary: every error is one line
+        if debug:
+            raise
+        hint = "" if isinstance(err, (ValueError, OSError, LookupError, RuntimeError, MemoryError)) else \
+            f" ({type(err).__name__}; rerun with --debug for the traceback)"
+        print(f"{prefix}: error: {one_line(err)}{hint}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
