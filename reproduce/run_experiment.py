@@ -27,7 +27,7 @@ from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
 from reproduce.registry import ABLATIONS
-from reproduce.sweep import Job, RunState, SweepReport, fig1_jobs, run_local, run_state, train_job
+from reproduce.sweep import Job, RunState, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
 
 SWEEP_FLAGS = ("--backend", "--workers", "--threads-per-worker", "--dry-run", "--partition", "--time", "--gpus",
                "--cpus", "--mem", "--array-parallelism", "--max-requeues", "--poll-s")
@@ -311,7 +311,7 @@ def _scan(root: str) -> list[Job]:
     jobs = []
     for cfg in sorted(Path(root).glob("*/*/*/*/seed*/config.json")):
         try:
-            budget = int(json.loads(cfg.read_text()).get("total_env_steps", 0))
+            budget = trained_env_steps(json.loads(cfg.read_text()))
         except (OSError, ValueError):
             budget = 0
         method, _, profile = cfg.parts[-6:-3]

@@ -64,6 +64,18 @@ def _reroot(path: str, root: str) -> str:
     return root.rstrip("/") + path[len(DEFAULT_ROOT):]
 
 
+def trained_env_steps(cfg) -> int:
+    """The env steps a run of config `cfg` (a config or its saved dict) really trains: its budget in
+    whole episodes of its task, what status, the dry run and the ETA count."""
+    from harness.envs.tasks import UnknownTaskError, get_task
+
+    total, task = (cfg.get("total_env_steps", 0), cfg.get("task")) if isinstance(cfg, dict) else (cfg.total_env_steps, cfg.task)
+    try:
+        return get_task(task).trained_env_steps(total) if total else 0
+    except UnknownTaskError:
+        return int(total)
+
+
 def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
     """The job of one RunSpec: reproduce.train.run_method on its method's config, in run.run_dir(root)."""
     source = "camera.from_run="
@@ -71,7 +83,7 @@ def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
     # camera.from_run is resolved when the run starts (its source may not be finished yet); the
     # budget does not depend on it.
     planned = [o for o in overrides if not o.startswith(source)]
-    budget = method_config(run.method, run.profile, planned, task=run.task, seed=run.seed).total_env_steps
+    budget = trained_env_steps(method_config(run.method, run.profile, planned, task=run.task, seed=run.seed))
     kwargs = dict(method=run.method, task=run.task, seed=run.seed, profile=run.profile, overrides=overrides,
                   run_dir=run.run_dir(root))
     label = f"{run.method}/{run.task}/{run.variant or 'default'}/seed{run.seed}"
@@ -181,7 +193,7 @@ def _budget(job: Job) -> int:
     import json
 
     try:  # the saved config wins: total_env_steps may be raised on resume
-        return int(json.loads((Path(job.run_dir) / "config.json").read_text()).get("total_env_steps", job.budget))
+        return trained_env_steps(json.loads((Path(job.run_dir) / "config.json").read_text())) or job.budget
     except (OSError, ValueError, AttributeError):
         return job.budget
 

@@ -145,3 +145,12 @@ def test_scale_and_floor_in_the_run_config():
         make_config("smoke", ["camera.d_min=-1"])
     with pytest.raises(ConfigError, match="3 numbers"):
         make_config("smoke", ["sensor_scale=1,2"])
+
+
+def test_trained_env_steps_are_the_budget_in_whole_episodes():
+    """The trainer runs whole episodes: walker's are 1,000 env steps (500 agent steps x 2), Jaco's 250."""
+    from harness.envs.tasks import get_task
+
+    walker, jaco = get_task("walker_walk"), get_task("jaco_reach_top_left")
+    assert [walker.trained_env_steps(n) for n in (1, 1000, 1001, 1200)] == [1000, 1000, 2000, 2000]
+    assert [jaco.trained_env_steps(n) for n in (250, 1200, 100_000)] == [250, 1250, 100_000]

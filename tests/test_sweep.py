@@ -91,7 +91,8 @@ def test_killed_sweep_resumes_with_no_duplicate_and_no_missing_row(killed_and_re
 def test_rerun_of_a_finished_sweep_trains_nothing_and_status_says_done(killed_and_resumed: Path):
     cwd = killed_and_resumed
     after_kill = (cwd / "status_after_kill.txt").read_text()
-    assert "stopped" in after_kill and "step 1,000 / 1,200" in after_kill, after_kill
+    # The smoke budget (1,200) in whole walker episodes: the 2,000 env steps the run really trains.
+    assert "stopped" in after_kill and "step 1,000 / 2,000" in after_kill, after_kill
     before = {m: (cwd / r / "eval.csv").read_text() for m, r in RUNS.items()}
     again = reproduce(cwd, *SWEEP, "--workers", "2", "--no-progress", "--figures", "figs_elsewhere")
     assert again.returncode == 0 and "2 done, 0 failed" in again.stdout and "started" not in again.stdout
@@ -190,9 +191,10 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     text = out.stdout
-    assert "2 runs (0 done, 2 to do)" in text and "env steps: 2,400 in total, 2,400 to do" in text
+    # 1,200 env steps of budget train two whole 1,000-step walker episodes: the plan says 2,000 a run.
+    assert "2 runs (0 done, 2 to do)" in text and "env steps: 4,000 in total, 4,000 to do" in text
     moser = next(line for line in text.splitlines() if line.strip().startswith("moser "))
-    assert f"{1200 / rate / 3600:.3g}" in moser and f"{1200 / (4 * rate) / 3600:.3g}" in moser
+    assert f"{2000 / rate / 3600:.3g}" in moser and f"{2000 / (4 * rate) / 3600:.3g}" in moser
     mf = next(line for line in text.splitlines() if line.strip().startswith("mf_multiview"))
     assert mf.count("no benchmark") == 2
     assert "local, 2 worker(s) x 1 torch thread(s)" in text and not (tmp_path / "runs").exists()

@@ -137,6 +137,12 @@ class TaskSpec:
         """Agent steps per episode (each agent step = action_repeat control steps)."""
         return self.control_steps // self.action_repeat
 
+    def trained_env_steps(self, total_env_steps: int) -> int:
+        """Env steps a run with budget `total_env_steps` trains: the trainer runs whole episodes until
+        the budget is reached, so the budget rounded up to a whole number of episodes."""
+        episode = self.episode_steps * self.action_repeat
+        return -(-int(total_env_steps) // episode) * episode
+
     @property
     def tracks_geom(self) -> bool:
         """True when the camera follows a geom; False for a fixed world look-at point."""
