@@ -100,9 +100,9 @@ class Trainer:
 
         self.cfg, self.run_dir, self.quiet = cfg, Path(run_dir), quiet
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self._check_config()
-        if cfg.threads:
+        if cfg.threads:  # before env.json records the thread count
             torch.set_num_threads(cfg.threads)
+        self._check_config()
         self.device = resolve_device(cfg.device)
         from harness.precision import emulated_bf16_warning
 
@@ -147,6 +147,9 @@ class Trainer:
         info = environment_info(resolve_device(self.cfg.device))
         info["learning_math_history"] = learning_math_history(previous)
         info["first_git_sha"] = previous.get("first_git_sha", previous.get("git_sha")) if previous else info["git_sha"]
+        if previous and previous.get("torch_threads") not in (None, info["torch_threads"]):
+            self._log(f"[resume] torch threads {previous['torch_threads']} -> {info['torch_threads']}: the results will "
+                      "differ from an uninterrupted run (they are bit-identical only at a fixed thread count and machine)")
         if len(info["learning_math_history"]) > 1:
             self._log(f"[resume] this run trained under learning-math versions {info['learning_math_history']} "
                       "(harness/rundir.py LEARNING_MATH_VERSION); its results mix them")

@@ -170,3 +170,37 @@ def test_an_option_added_later_resumes_only_at_its_old_value(tmp_path: Path):
         check_run_config(tmp_path, make_config("smoke", ["camera.d_min=1"]))
     with pytest.raises(ConfigMismatchError, match="model.deter"):
         check_run_config(tmp_path, make_config("smoke", ["model.deter=17"]))
+
+
+def test_a_resume_at_another_thread_count_says_so(tmp_path: Path, monkeypatch, capsys):
+    """env.json records the run's torch threads (after the trainer sets them); a resume at another
+    count prints one line, because the results then differ from an uninterrupted run."""
+    import json
+
+    import torch
+
+    from harness.trainer import Trainer
+    from moser.config import make_config
+    from moser.train import build_agent
+
+    class Stop(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise Stop
+
+    monkeypatch.setattr("harness.envs.make_env", stop)  # the trainer's next step after the run directory
+    before = torch.get_num_threads()
+    try:
+        run = tmp_path / "run"
+        with pytest.raises(Stop):
+            Trainer(make_config("smoke", threads=1), run, build_agent)
+        assert json.loads((run / "env.json").read_text())["torch_threads"] == 1
+        assert "torch threads" not in capsys.readouterr().out
+        with pytest.raises(Stop):
+            Trainer(make_config("smoke", threads=2), run, build_agent)
+        lines = [line for line in capsys.readouterr().out.splitlines() if "torch threads" in line]
+        assert lines == ["[resume] torch threads 1 -> 2: the results will differ from an uninterrupted run "
+                         "(they are bit-identical only at a fixed thread count and machine)"]
+    finally:
+        torch.set_num_threads(before)
