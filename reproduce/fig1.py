@@ -346,6 +346,8 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
 
     matplotlib.use(os.environ["MPLBACKEND"])
     import matplotlib.pyplot as plt
+
+    from reproduce.figures.common import stable_metadata
     import numpy as np
 
     with open(csv_path, newline="") as f:
@@ -403,7 +405,7 @@ def plot(csv_path: Path, fig_dir: Path, profile: str, views_png: Path | None = N
     png = fig_dir / "fig1.png"
     for path in (png, fig_dir / "fig1.pdf"):
         tmp = path.with_name("tmp_" + path.name)
-        fig.savefig(tmp, dpi=150)
+        fig.savefig(tmp, dpi=150, format=path.suffix[1:], metadata=stable_metadata(path))
         os.replace(tmp, path)
     plt.close(fig)
     summary = {"profile": profile, "seeds": n_seeds, "viewpoints": names, "spearman": rho, "ci95": [low, high],

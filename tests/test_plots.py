@@ -276,3 +276,14 @@ def test_clear_errors(tmp_path, capsys):
     assert plots.main(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
     assert "column 'step' holds non-numbers" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_an_unchanged_figure_is_byte_identical(tmp_path):
+    """PDFs carry no creation date, so redrawing an unchanged figure rewrites the same bytes."""
+    import time
+
+    for name in ("a", "b"):
+        assert plots.main(["fig3", "--from", str(RESULTS / "fig3.csv"), "--out", str(tmp_path / name)]) == 0
+        time.sleep(1.1)  # a creation date would now differ
+    for suffix in ("pdf", "png"):
+        assert (tmp_path / "a" / f"fig3.{suffix}").read_bytes() == (tmp_path / "b" / f"fig3.{suffix}").read_bytes(), suffix

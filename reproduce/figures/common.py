@@ -151,6 +151,11 @@ def suptitle(fig, text: str, size: float = 10) -> None:
     fig.suptitle("\n".join(textwrap.wrap(text, width)), fontsize=size)
 
 
+def stable_metadata(path: Path) -> dict | None:
+    """savefig metadata that keeps an unchanged figure byte-identical: no creation date in a PDF."""
+    return {"CreationDate": None} if Path(path).suffix == ".pdf" else None
+
+
 def save(fig, out: Path, name: str, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
     """Write `fig` to <out>/<name>.png and .pdf (or the given `formats`), close it, and return the paths.
 
@@ -167,7 +172,7 @@ def save(fig, out: Path, name: str, formats: tuple[str, ...] = ("png", "pdf")) -
         if path.suffix == ".png":
             fig.savefig(path, dpi=110)
         else:  # vector formats at matplotlib's own dpi, as before `formats` existed
-            fig.savefig(path)
+            fig.savefig(path, metadata=stable_metadata(path))
     plt.close(fig)
     return paths
 

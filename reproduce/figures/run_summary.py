@@ -11,6 +11,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from reproduce.figures.common import stable_metadata  # noqa: E402
+
 
 class RunLogError(ValueError):
     """A run directory whose CSVs are missing or malformed."""
@@ -78,6 +80,6 @@ def plot_run(run_dir: str | Path, out: str | Path, title: str | None = None) -> 
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
-    fig.savefig(out.with_suffix(".pdf"))
+    fig.savefig(out.with_suffix(".pdf"), metadata=stable_metadata(out.with_suffix(".pdf")))
     plt.close(fig)
     return out
