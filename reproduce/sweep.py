@@ -226,6 +226,10 @@ def run_state(job: Job) -> RunState:
         return RunState("not started", 0, budget)
     step, log = last_step(d), log_path(d)
     if is_done(d, job.done_file):
+        evals = d / "eval.csv"
+        if job.budget and len(evals.read_text().splitlines() if evals.exists() else []) < 2:  # no evaluation row
+            return RunState("failed", step, budget, log, f"{job.done_file} is there but {evals} is missing or empty; "
+                            "restore it from a backup or remove the run directory to train it again")
         return RunState("done", max(step, budget) if job.budget else 0, budget, log)
     if lock_held(d):
         return RunState("running", step, budget, log)

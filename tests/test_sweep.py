@@ -242,3 +242,17 @@ def test_collect_only_draws_unfinished_runs_and_trains_nothing(tmp_path: Path, c
     for spec in specs:  # nothing was trained: no lock, checkpoint or log appeared
         assert sorted(p.name for p in Path(spec.run_dir(str(tmp_path / "runs"))).iterdir()) in (
             ["DONE", "eval.csv"], ["eval.csv"])
+
+
+@pytest.mark.parametrize("content", [None, "", "step,return\n"])
+def test_a_finished_run_without_evaluations_is_not_called_done(tmp_path: Path, content):
+    """DONE with a missing, 0-byte or header-only eval.csv: status says failed and names the file."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "DONE").write_text("2000\n")
+    if content is not None:
+        (run / "eval.csv").write_text(content)
+    state = run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000))
+    assert state.status == "failed" and "eval.csv" in state.reason
+    (run / "eval.csv").write_text("step,return\n0,1.5\n")
+    assert run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000)).status == "done"
