@@ -148,6 +148,15 @@ def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str =
     return path
 
 
+def experiment_tasks(name: str) -> set[str]:
+    """The tasks an experiment's figure has panels for: its cells' tasks and those of what it reads."""
+    spec = get_experiment(name)
+    tasks = {t for cell in spec.cells for t in cell.tasks}
+    for other in spec.reads:
+        tasks |= experiment_tasks(other)
+    return tasks
+
+
 def read_results(path: str | Path, experiment: str) -> pd.DataFrame:
     """A results/<experiment>.csv written by `collect`; ResultsError (naming the file and the
     command that makes it) when it is missing, unreadable, malformed or empty."""
@@ -166,6 +175,14 @@ def read_results(path: str | Path, experiment: str) -> pd.DataFrame:
                            f"({source} source)? {make} rewrites it")
     if frame.empty:
         raise ResultsError(f"{path} holds no rows yet (no run had written its {source}.csv); run {make} first")
+    spec = get_experiment(experiment)
+    foreign = sorted(set(frame["experiment"].astype(str)) - {experiment, *spec.reads})
+    if foreign:
+        raise ResultsError(f"{path} holds results of {', '.join(foreign)}, not of {experiment}; give results/{experiment}.csv "
+                           f"(or the folder that holds it)")
+    tasks = experiment_tasks(experiment)
+    if tasks and not set(frame["task"].astype(str)) & tasks:
+        raise ResultsError(f"{path} has no rows on any task of {experiment} ({', '.join(sorted(tasks))}); {make} trains them")
     frame["variant"] = frame["variant"].fillna("")
     for col in ["seed", "step"] + [c for c in VALUE_COLUMNS[source] if c in frame.columns]:
         values = pd.to_numeric(frame[col], errors="coerce")

@@ -287,3 +287,13 @@ def test_an_unchanged_figure_is_byte_identical(tmp_path):
         time.sleep(1.1)  # a creation date would now differ
     for suffix in ("pdf", "png"):
         assert (tmp_path / "a" / f"fig3.{suffix}").read_bytes() == (tmp_path / "b" / f"fig3.{suffix}").read_bytes(), suffix
+
+
+def test_a_results_csv_of_another_experiment_or_without_its_tasks_is_refused(tmp_path, capsys):
+    assert plots.main(["fig3", "--from", str(RESULTS / "fig6.csv"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "holds results of fig6, not of fig3" in err and len(err.strip().splitlines()) == 1
+    dmc_only = pd.read_csv(RESULTS / "fig3.csv").assign(experiment="fig4")  # a fig4 CSV with no Jaco rows
+    dmc_only.to_csv(tmp_path / "fig4.csv", index=False)
+    assert plots.main(["fig4", "--from", str(tmp_path / "fig4.csv"), "--out", str(tmp_path / "out")]) == 2
+    assert "no rows on any task of fig4" in capsys.readouterr().err and not (tmp_path / "out" / "fig4.png").exists()
