@@ -265,6 +265,10 @@ def validate(cfg: RunConfig) -> None:
         raise ConfigError(f"sensor_every (k) must be >= 1, got {cfg.sensor_every}")
     if cfg.seed_env_steps < 0 or cfg.updates_per_train < 0:
         raise ConfigError("seed_env_steps and updates_per_train must be >= 0")
+    for name in ("seed", "threads"):  # threads 0: torch's default
+        value = getattr(cfg, name)
+        if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+            raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
     _validate_camera(cfg)
     try:
         cfg.check()

@@ -34,10 +34,24 @@ SWEEP_FLAGS = ("--backend", "--workers", "--threads-per-worker", "--dry-run", "-
 
 
 # ----------------------------------------------------------------------------- options
+def at_least(low: float, kind=int):
+    """An argparse type: a number of `kind` >= `low`, else argparse's one-line error."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {'an integer' if kind is int else 'a number'}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{text} is below {low:g}")
+        return value
+    parse.__name__ = f"{kind.__name__} >= {low:g}"
+    return parse
+
+
 def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke") -> None:
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
     p.add_argument("--profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
-    p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
+    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
     p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
     if methods:
         p.add_argument("--methods", nargs="+", default=None, help="restrict to these methods (default: the experiment's)")
@@ -47,8 +61,8 @@ def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_
 def sweep_options(p: argparse.ArgumentParser) -> None:
     """Backend, parallelism, SLURM resources and --dry-run."""
     p.add_argument("--backend", choices=("local", "slurm"), default="local")
-    p.add_argument("--workers", type=int, default=1, help="local: runs trained at once, one process each (default 1)")
-    p.add_argument("--threads-per-worker", type=int, default=None,
+    p.add_argument("--workers", type=at_least(1), default=1, help="local: runs trained at once, one process each (default 1)")
+    p.add_argument("--threads-per-worker", type=at_least(1), default=None,
                    help="torch threads per run (default: local CPUs // workers; slurm: --cpus)")
     p.add_argument("--dry-run", action="store_true", help="print the plan and projected hours; train nothing")
     p.add_argument("--collect-only", action="store_true",
@@ -60,14 +74,14 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     s = p.add_argument_group("slurm")
     s.add_argument("--partition", default=None)
-    s.add_argument("--time", type=int, default=24 * 60, help="time limit per job in minutes (default 1440); "
+    s.add_argument("--time", type=at_least(1), default=24 * 60, help="time limit per job in minutes (default 1440); "
                    "a run that reaches it is requeued and resumes from its checkpoint")
-    s.add_argument("--gpus", type=int, default=0, help="GPUs per run (default 0)")
-    s.add_argument("--cpus", type=int, default=2, help="CPUs per run (default 2)")
-    s.add_argument("--mem", type=float, default=None, help="memory per run in GB (default: the cluster's)")
-    s.add_argument("--array-parallelism", type=int, default=64, help="array tasks running at once (default 64)")
-    s.add_argument("--max-requeues", type=int, default=10, help="time-outs a run may be requeued after (default 10)")
-    s.add_argument("--poll-s", type=float, default=10.0, help="seconds between looks at the queue (default 10)")
+    s.add_argument("--gpus", type=at_least(0), default=0, help="GPUs per run (default 0)")
+    s.add_argument("--cpus", type=at_least(1), default=2, help="CPUs per run (default 2)")
+    s.add_argument("--mem", type=at_least(0.001, float), default=None, help="memory per run in GB (default: the cluster's)")
+    s.add_argument("--array-parallelism", type=at_least(1), default=64, help="array tasks running at once (default 64)")
+    s.add_argument("--max-requeues", type=at_least(0), default=10, help="time-outs a run may be requeued after (default 10)")
+    s.add_argument("--poll-s", type=at_least(0.01, float), default=10.0, help="seconds between looks at the queue (default 10)")
 
 
 def _error(prog: str, err: Exception) -> int:

@@ -256,3 +256,28 @@ def test_a_finished_run_without_evaluations_is_not_called_done(tmp_path: Path, c
     assert state.status == "failed" and "eval.csv" in state.reason
     (run / "eval.csv").write_text("step,return\n0,1.5\n")
     assert run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000)).status == "done"
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["fig3", "--workers", "0", "--dry-run"], "--workers"), (["fig3", "--workers", "-2", "--dry-run"], "--workers"),
+    (["fig3", "--threads-per-worker", "0", "--dry-run"], "--threads-per-worker"),
+    (["fig3", "--backend", "slurm", "--time", "-5", "--dry-run"], "--time"),
+    (["fig3", "--backend", "slurm", "--cpus", "0", "--dry-run"], "--cpus"),
+    (["fig3", "--backend", "slurm", "--mem", "0", "--dry-run"], "--mem"),
+    (["fig3", "--seeds", "0", "--dry-run"], "--seeds"),
+])
+def test_counts_below_their_minimum_are_refused(argv, message, capsys):
+    from reproduce.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2 and message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("override", ["threads=-1", "seed=-3"])
+def test_negative_seed_or_threads_are_refused_by_the_config(override):
+    from harness.config import ConfigError
+    from reproduce.registry import method_config
+
+    with pytest.raises(ConfigError, match=override.split("=")[0]):
+        method_config("moser", "smoke", [override])
