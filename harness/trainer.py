@@ -73,9 +73,11 @@ def check_run_config(run_dir: Path, cfg: RunConfig) -> None:
 
     Allowed: the RESUMABLE_CHANGES fields, and options added after the run was saved
     (the config class's added_options()) when they keep the value that computes what the run did.
+    A directory with no checkpoint holds nothing a resume would use (a run that failed at start,
+    before its first checkpoint): any config may take it over.
     """
     path = Path(run_dir) / "config.json"
-    if not path.exists():
+    if not path.exists() or not any((Path(run_dir) / n).exists() for n in ("checkpoint.pt", "checkpoint.prev.pt")):
         return
     new = to_dict(cfg)
     try:

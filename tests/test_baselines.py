@@ -132,3 +132,20 @@ def test_train_csv_widens_for_newly_declared_metrics_and_refuses_undeclared_ones
     trainer.train_columns = ["step"]
     with pytest.raises(RuntimeError, match=r"\['foo'\].*metrics"):
         trainer._check_metrics(Loud(), {"foo": 1.0}, {})
+
+
+def test_a_run_that_failed_at_start_can_be_retried_with_the_corrected_command(tmp_path: Path, capsys):
+    """`--method drq camera.d_min=1` fails before training (a fixed view has no distance floor); the
+    corrected command then trains in the same directory instead of being refused as a config change."""
+    from reproduce.cli import main as cli_main
+
+    run = tmp_path / "run"
+    assert cli_main(["train", "--method", "drq", "--preset", "smoke", "camera.d_min=1", "--run-dir", str(run)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("reproduce train: error:") and "d_min" in err[0]
+    from harness.trainer import check_run_config
+
+    check_run_config(run, method_config("drq", "smoke"))  # no checkpoint yet: the new config may take the directory over
+    (run / "checkpoint.pt").write_bytes(b"")  # once a checkpoint exists, a changed config is refused again
+    with pytest.raises(Exception, match="different config"):
+        check_run_config(run, method_config("drq", "smoke", ["seed=5"]))
