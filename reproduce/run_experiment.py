@@ -10,7 +10,8 @@ An experiment (reproduce/experiments.py) expands into runs; each run lives in it
 under --runs and resumes from its checkpoint, so the same command again (after a kill, a crash or
 a time-out) finishes the sweep: finished runs are skipped, a failed run is retried once per
 invocation, runs waiting on another run's camera (Fig. 7) start once it is DONE. When the sweep
-ends, reproduce.results.collect writes results/<experiment>.csv from the finished runs;
+ends, reproduce.results.collect writes results/<experiment>.csv from everything every run has logged
+(finished, unfinished and failed runs alike, the latter two named);
 `reproduce plot <experiment>` draws it. Each run's output goes to <run_dir>/log.txt (local) or
 <run_dir>/slurm-<job id>.out (SLURM). With --backend slurm this process submits job arrays and
 waits for them (runs depending on others are submitted once their sources are DONE), so start it
@@ -182,27 +183,31 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
                      progress=not args.no_progress)
 
 
-def collect_results(experiment: str, runs, args, unfinished: bool = False) -> None:
-    """results/<experiment>.csv from the finished runs (with `unfinished`: from every run that has
-    logged an evaluation), then its figures and tables (reproduce.plots)."""
+def collect_results(experiment: str, runs, args) -> None:
+    """results/<experiment>.csv from every run that has logged an evaluation, finished, unfinished or
+    failed (results never shrink because a run failed: its rows stay, and it is named), then its
+    figures and tables (reproduce.plots)."""
     from reproduce.plots import main as plots_main
     from reproduce.results import collect
     from reproduce.sweep import is_done
 
     done = [r for r in runs if is_done(r.run_dir(args.runs))]
-    taken = [r for r in runs if (Path(r.run_dir(args.runs)) / "eval.csv").exists()] if unfinished else done
+    taken = [r for r in runs if (Path(r.run_dir(args.runs)) / "eval.csv").exists()]
     path = collect(experiment, taken, root=args.runs, out=args.results)
     print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
-    partial = [r.run_dir(args.runs) for r in taken if r not in done]
+    failed = [r.run_dir(args.runs) for r in taken if r not in done and (Path(r.run_dir(args.runs)) / "FAILED").exists()]
+    partial = [r.run_dir(args.runs) for r in taken if r not in done and r.run_dir(args.runs) not in failed]
     if partial:  # their last evaluation is where they stand, not the budget's final return
         print(f"[sweep] unfinished, collected up to their last evaluation: {', '.join(map(str, partial))}")
+    if failed:
+        print(f"[sweep] failed, their rows kept up to their last evaluation: {', '.join(map(str, failed))}")
     if taken:
         plots_main([experiment, "--from", str(path), "--out", str(args.figures)])
 
 
 def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
-    """Dry-run or run the RunSpecs, then collect the finished runs of `collect` (default: these
-    runs, as results/<experiment>.csv); exit code 0 when every run finished."""
+    """Dry-run or run the RunSpecs, then collect what every run of `collect` (default: these runs, as
+    results/<experiment>.csv) has logged; exit code 0 when every run finished."""
     from harness.config import ConfigError
 
     try:
@@ -211,7 +216,7 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         return _error(f"reproduce {experiment}", err)
     title = f"{experiment}, profile {args.profile}, {len({r.seed for r in runs})} seed(s)"
     if args.collect_only:
-        collect_results(*(collect or (experiment, runs)), args, unfinished=True)
+        collect_results(*(collect or (experiment, runs)), args)
         return 0
     if args.dry_run:
         backend = (f"local, {args.workers} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else

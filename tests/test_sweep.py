@@ -281,3 +281,27 @@ def test_negative_seed_or_threads_are_refused_by_the_config(override):
 
     with pytest.raises(ConfigError, match=override.split("=")[0]):
         method_config("moser", "smoke", [override])
+
+
+def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
+    """The shrink scenario: one run finished, one failed after two evaluations. The sweep's own
+    collection keeps the failed run's rows (the results never shrink) and names it."""
+    import argparse
+
+    import pandas as pd
+
+    from reproduce.registry import RunSpec
+    from reproduce.run_experiment import collect_results
+
+    runs = [RunSpec("moser", "walker_walk", 0, "smoke"), RunSpec("moser", "walker_walk", 1, "smoke")]
+    for run, marker in zip(runs, ("DONE", "FAILED")):
+        d = Path(run.run_dir(str(tmp_path / "runs")))
+        d.mkdir(parents=True)
+        (d / "eval.csv").write_text("step,return\n0,1\n1000,2\n" + ("2000,3\n" if marker == "DONE" else ""))
+        (d / marker).write_text("x\n")
+    args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(tmp_path / "results"), figures=str(tmp_path / "fig"))
+    collect_results("fig3", runs, args)
+    tidy = pd.read_csv(tmp_path / "results" / "fig3.csv")
+    assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 2000), (1, 1000)]
+    out = capsys.readouterr().out
+    assert "failed, their rows kept" in out and "seed1" in out
