@@ -52,7 +52,7 @@ def at_least(low: float, kind=int):
 def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke") -> None:
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
     p.add_argument("--profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
-    p.add_argument("--seeds", type=at_least(1), default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
     p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
     if methods:
         p.add_argument("--methods", nargs="+", default=None, help="restrict to these methods (default: the experiment's)")

@@ -165,6 +165,7 @@ def test_an_option_added_later_resumes_only_at_its_old_value(tmp_path: Path):
     saved = to_dict(make_config("smoke"))
     del saved["camera"]["d_min"]  # a run saved before the distance floor existed
     (tmp_path / "config.json").write_text(json.dumps(saved))
+    (tmp_path / "checkpoint.pt").write_bytes(b"")  # it has trained: a resume must keep what it computed
     check_run_config(tmp_path, make_config("smoke"))  # d_min=None computes what that run did
     with pytest.raises(ConfigMismatchError, match="camera.d_min"):
         check_run_config(tmp_path, make_config("smoke", ["camera.d_min=1"]))

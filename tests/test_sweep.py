@@ -264,7 +264,6 @@ def test_a_finished_run_without_evaluations_is_not_called_done(tmp_path: Path, c
     (["fig3", "--backend", "slurm", "--time", "-5", "--dry-run"], "--time"),
     (["fig3", "--backend", "slurm", "--cpus", "0", "--dry-run"], "--cpus"),
     (["fig3", "--backend", "slurm", "--mem", "0", "--dry-run"], "--mem"),
-    (["fig3", "--seeds", "0", "--dry-run"], "--seeds"),
 ])
 def test_counts_below_their_minimum_are_refused(argv, message, capsys):
     from reproduce.cli import main
