@@ -480,7 +480,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--results", default="results", help="folder of claims.csv (and fig1.csv, read)")
     p.add_argument("--figures", default="paper_figures", help="folder of claims.md")
     args = p.parse_args(argv)
+    from reproduce.results import check_writable
+
     try:
+        check_writable(args.results, "--results")
+        check_writable(args.figures, "--figures")
         frame = load_runs(args.runs, args.profile)
         table = build_table(frame, Path(args.results)).assign(runs_root=args.runs, profile=args.profile)
     except (ValueError, OSError) as err:

@@ -206,6 +206,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.reps < 1:
         print("reproduce report: --reps must be >= 1", file=sys.stderr)
         return 2
+    from reproduce.results import check_writable
+
+    try:
+        check_writable(Path(args.out).parent, "--out")
+    except ValueError as err:
+        print(f"reproduce report: {err}", file=sys.stderr)
+        return 2
     path, statuses = build(args.results, args.out, Options(reps=args.reps, quiet=True))
     for name, status in statuses.items():
         print(f"  {name:<10} {status}")

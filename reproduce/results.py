@@ -112,6 +112,24 @@ def gather(experiment: str, runs: list[RunSpec], root: str = "runs") -> tuple[pd
     return tidy, skipped
 
 
+class UnwritableError(ResultsError):
+    """An output folder that cannot be created or written."""
+
+
+def check_writable(folder: str | Path, option: str) -> Path:
+    """Make `folder` (and its parents) and prove a file can be written there, before long work
+    starts; UnwritableError naming the folder and the option that sets it otherwise."""
+    folder = Path(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-check.", suffix=".tmp")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise UnwritableError(f"cannot write to {folder} ({err.strerror or err}); give a writable {option}") from None
+    return folder
+
+
 def write_text_atomic(text: str, path: Path) -> None:
     """Write `text` to `path` through a temporary file in the same folder and os.replace."""
     path = Path(path)

@@ -223,6 +223,14 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
         return 0
+    from reproduce.results import check_writable
+
+    try:  # the sweep's results and figures must be writable before hours of training
+        check_writable(args.results, "--results")
+        check_writable(args.figures, "--figures")
+        check_writable(args.runs, "--runs")
+    except ValueError as err:
+        return _error(f"reproduce {experiment}", err)
     try:
         report = run_jobs(jobs, args, experiment)
     except RuntimeError as err:  # no SLURM, squeue failing

@@ -551,6 +551,11 @@ def main(argv: list[str] | None = None) -> int:
         bounds = get_task(cfg.task).bounds
         probe = ((bounds[0][0] + bounds[0][1]) / 2, (bounds[1][0] + bounds[1][1]) / 2, 0.0)
         make_grid(bounds, probe, args.distances, args.elevations, args.azimuths, cfg.task)
+        from reproduce.results import check_writable
+
+        check_writable(args.out, "--out")  # before minutes of grid work, not after
+        if not args.no_figures:
+            check_writable(args.figures, "--figures")
         import torch
 
         threads = args.threads or cfg.threads
@@ -563,7 +568,7 @@ def main(argv: list[str] | None = None) -> int:
         thumbs: dict = {}
         rows, meta = compute_viewmap(run, args.distances, args.elevations, args.azimuths, args.steps, args.centre,
                                      args.mine, args.mine_steps, args.seed, args.device, args.samples, thumbs=thumbs)
-    except ViewmapError as err:
+    except (ViewmapError, ValueError) as err:
         print(f"reproduce viewmap: {err}", file=sys.stderr)
         return 2
     csv_path, json_path = write_outputs(rows, meta, args.out)

@@ -172,3 +172,14 @@ def test_aggregate_needs_the_interval_not_the_point(tmp_path: Path):
     seeds_of(tmp_path, "dreamerv2", [300, 500, 400])
     verdict, text, n = C.aggregate_verdict(C.load_runs(tmp_path), C.Arm("moser"), C.Arm("dreamerv2"), DMC_TASKS)
     assert n == 3 and "P(A>B) 0.67" in text and verdict == C.UNSURE
+
+
+def test_unwritable_outputs_are_refused_in_one_line(tmp_path: Path, capsys):
+    (tmp_path / "a_file").write_text("x")
+    assert C.main(["--runs", str(tmp_path), "--results", str(tmp_path / "a_file" / "r"), "--figures", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot write to" in err[0] and "--results" in err[0]
+    from reproduce import report
+
+    assert report.main(["--out", str(tmp_path / "a_file" / "report.html")]) == 2
+    assert "cannot write to" in capsys.readouterr().err

@@ -304,3 +304,11 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
     assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 2000), (1, 1000)]
     out = capsys.readouterr().out
     assert "failed, their rows kept" in out and "seed1" in out
+
+
+def test_a_sweep_with_an_unwritable_results_folder_stops_before_training(tmp_path: Path, capsys):
+    (tmp_path / "a_file").write_text("x")
+    argv = ["fig3", "--tasks", "walker_walk", "--methods", "moser", "--runs", str(tmp_path / "runs"),
+            "--results", str(tmp_path / "a_file" / "results"), "--no-progress"]
+    assert cli.main(argv) == 2
+    assert "cannot write to" in capsys.readouterr().err and not (tmp_path / "runs").exists()

@@ -132,6 +132,15 @@ def test_refusals(smoke_run, tmp_path, capsys):
     refused([str(tmp_path)], "no checkpoint.pt", "rerun")
     (tmp_path / "checkpoint.pt").write_bytes(b"")
     refused([str(tmp_path)], "no eval_states.npz", "at each evaluation", "continue training")
+    # An output folder that cannot be written is refused before the grid is computed.
+    (tmp_path / "a_file").write_text("x")
+    compute = viewmap.compute_viewmap
+    viewmap.compute_viewmap = lambda *a, **k: pytest.fail("the grid was computed before the output was checked")
+    try:
+        refused([run, "--out", str(tmp_path / "a_file" / "out")], "cannot write to", "--out")
+        refused([run, "--figures", str(tmp_path / "a_file" / "fig")], "cannot write to", "--figures")
+    finally:
+        viewmap.compute_viewmap = compute
 
 
 def test_rerendered_states_match_the_env(loaded):
