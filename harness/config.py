@@ -265,6 +265,12 @@ def validate(cfg: RunConfig) -> None:
         raise ConfigError(f"sensor_every (k) must be >= 1, got {cfg.sensor_every}")
     if cfg.seed_env_steps < 0 or cfg.updates_per_train < 0:
         raise ConfigError("seed_env_steps and updates_per_train must be >= 0")
+    if cfg.device == "cuda":  # torch is imported only here: listing and dry runs ask for no device
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ConfigError("device=cuda was asked for but this machine has no CUDA device (or torch is a CPU "
+                              "build); use device=auto or device=cpu")
     for name in ("seed", "threads"):  # threads 0: torch's default
         value = getattr(cfg, name)
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:

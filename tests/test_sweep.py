@@ -312,3 +312,15 @@ def test_a_sweep_with_an_unwritable_results_folder_stops_before_training(tmp_pat
             "--results", str(tmp_path / "a_file" / "results"), "--no-progress"]
     assert cli.main(argv) == 2
     assert "cannot write to" in capsys.readouterr().err and not (tmp_path / "runs").exists()
+
+
+def test_device_cuda_without_cuda_is_refused_by_the_config(monkeypatch):
+    import torch
+
+    from harness.config import ConfigError
+    from reproduce.registry import method_config
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    with pytest.raises(ConfigError, match="no CUDA device"):
+        method_config("moser", "smoke", ["device=cuda"])
+    assert method_config("moser", "smoke", ["device=cpu"]).device == "cpu"
