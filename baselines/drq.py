@@ -62,7 +62,7 @@ class DrqConfig(RunConfig):
         return self.joint
 
     def check(self) -> None:
-        """DrQ-family checks (moser.config.validate calls this)."""
+        """DrQ-family checks (harness.config.validate calls this)."""
         if self.sensor_phase and not self.sees_camera():
             raise ValueError("sensor_phase=true needs a joint camera method (mf_joint, sugarl_camera)")
         super().check()
@@ -158,10 +158,8 @@ class DrqAgent:
         split = (motor_dim, self.sensor_dim) if split_heads else None
         self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, action_split=split,
                        device=device, autocast_dtype=self.autocast_dtype)
-        drq_weight_init(self.sac)  # encoder head, actor and critics; then the targets start equal again
-        self.sac.encoder_target.load_state_dict(self.encoder.state_dict())
-        self.sac.q1_target.load_state_dict(self.sac.q1.state_dict())
-        self.sac.q2_target.load_state_dict(self.sac.q2.state_dict())
+        drq_weight_init(self.sac)  # encoder head, actor and critics
+        self.sac.sync_targets()
         self.replay = SequenceReplay(capacity, pixel_shape, self.action_dim)
         self.updates = 0
         self._frames: deque = deque(maxlen=cfg.frame_stack)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from baselines.drq import MF_JOINT_PRESETS, DrqAgent, DrqConfig
-from harness.envs.fovea import FoveaSettings, check_fovea
+from harness.envs.fovea import FoveaSettings, check_fovea, fovea_pixel_shape
 
 # SUGARL's per-task reward scales (common/utils.py get_sugarl_reward_scale_dmc: a reference return
 # / 500 per task); its default branch returns 1.0 for every task it does not list (quadruped, Jaco).
@@ -130,8 +130,7 @@ class SugarlAgent(DrqAgent):
 
 def build_sugarl(cfg, motor_dim, pixel_shape, capacity, device, rng):
     """The paper's SUGARL (sensory_kind='fovea') or sugarl_camera (sensory_kind='camera')."""
-    on_fovea = pixel_shape[-1] == cfg.fovea.obs_size and pixel_shape[0] == cfg.fovea.frame_stack * (1 if cfg.fovea.grey else 3)
-    if (cfg.sensory_kind == "fovea") != on_fovea:
+    if (cfg.sensory_kind == "fovea") != (tuple(pixel_shape) == fovea_pixel_shape(cfg.fovea)):
         raise ValueError(f"sensory_kind={cfg.sensory_kind!r} does not match the env's frames {pixel_shape}: "
                          "--method sugarl trains on the fovea, --method sugarl_camera moves the camera")
     return SugarlAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)

@@ -173,7 +173,10 @@ LEARNING_MATH_VERSION = 2
 def learning_math_history(previous: dict[str, Any] | None) -> list[int]:
     """Every learning-math version a run has trained under, oldest first: a run resumed across
     a change has trained partly under each. Runs saved before the field existed count as 1."""
-    seen = list((previous or {}).get("learning_math_history") or ([(previous or {}).get("learning_math", 1)] if previous else []))
+    if previous is None:
+        seen: list[int] = []
+    else:
+        seen = list(previous.get("learning_math_history") or [previous.get("learning_math", 1)])
     if not seen or seen[-1] != LEARNING_MATH_VERSION:
         seen.append(LEARNING_MATH_VERSION)
     return seen

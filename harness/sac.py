@@ -120,8 +120,7 @@ class SAC(nn.Module):
         else:
             self.q1, self.q2, self.q1_target, self.q2_target = (
                 PartwiseCritic(obs_dim, action_split, cfg.hidden, cfg.layers) for _ in range(4))
-        self.q1_target.load_state_dict(self.q1.state_dict())
-        self.q2_target.load_state_dict(self.q2.state_dict())
+        self.sync_targets()
         self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.init_alpha)))
         self.to(device)
         self.device = torch.device(device)
@@ -132,6 +131,15 @@ class SAC(nn.Module):
         self.critic_opt = torch.optim.Adam(critic_params, lr=cfg.critic_lr)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr)
         self.updates = 0
+
+    def sync_targets(self) -> None:
+        """Set the target critics (and the target encoder) to the online ones: at construction, and
+        after a caller re-initialises the online networks (DrQ's init)."""
+        pairs = [(self.q1, self.q1_target), (self.q2, self.q2_target)]
+        if self.encoder is not None:
+            pairs.append((self.encoder, self.encoder_target))
+        for net, target in pairs:
+            target.load_state_dict(net.state_dict())
 
     @property
     def alpha(self) -> float:

@@ -312,7 +312,7 @@ def degenerate_judge(frame: pd.DataFrame) -> Verdict:
             ret = task_verdict(b, a)[1]
             text += f", d_min variant in {bad_dmin:.0%} of {len(b)} (return {ret})"
             if bad_dmin > 0:
-                v = FAILS if v != NOT_RUN else v
+                v = FAILS
             else:
                 lower = side(bootstrap_diff(b["final"].to_numpy(float), a["final"].to_numpy(float))) == -1
                 v = FAILS if lower else (v if len(b) >= 2 else UNSURE)

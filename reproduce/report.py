@@ -166,8 +166,7 @@ def claims_section(results: Path) -> tuple[str, str]:
                            str(table["profile"].iloc[0]) if len(table) else "?")
     except (ValueError, KeyError, pd.errors.ParserError) as err:
         return "error", head.format("error") + f'<p class="error">could not read {html.escape(str(path))}: {html.escape(str(err))}</p></section>'
-    rule = text.strip().splitlines()[-1]
-    return "ok", head.format("ok") + md_table_html(text) + f"<p>{html.escape(rule)}</p></section>"
+    return "ok", head.format("ok") + md_table_html(text) + "</section>"
 
 
 def build(results: str | Path = "results", out: str | Path = "paper_figures/report.html",

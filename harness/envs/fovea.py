@@ -55,6 +55,11 @@ class FoveaSettings:
     """Masked stacks merged by element-wise max (--pvm-stack 3)."""
 
 
+def fovea_pixel_shape(settings: FoveaSettings) -> tuple[int, int, int]:
+    """The fovea variant's observation: frame_stack frames of 1 (grey) or 3 channels, obs_size square."""
+    return ((1 if settings.grey else 3) * settings.frame_stack, settings.obs_size, settings.obs_size)
+
+
 def check_fovea(settings: FoveaSettings) -> FoveaSettings:
     """Refuse an invalid fovea before anything is built; returns the settings unchanged."""
     def positive_int(name: str, value, low: int = 1) -> None:
@@ -110,10 +115,8 @@ class FovealEnv(gym.Env):
         self.base, self.settings = base, check_fovea(settings)
         self.task, self.motor_dim, self.sensor_dim, self.sensor_every = base.task, base.motor_dim, 2, 1
         self.variant = "fovea"
-        channels = (1 if settings.grey else 3) * settings.frame_stack
-        s = settings.obs_size
         self.observation_space = spaces.Dict({
-            "pixels": spaces.Box(0, 255, (channels, s, s), np.uint8),
+            "pixels": spaces.Box(0, 255, fovea_pixel_shape(settings), np.uint8),
             "camera": spaces.Box(0.0, 1.0, (3,), np.float32),
         })
         self.action_space = spaces.Box(-1.0, 1.0, (self.motor_dim + 2,), np.float32)
