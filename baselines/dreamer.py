@@ -50,17 +50,18 @@ MB_FREE_PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
-def build_dreamer(cfg, motor_dim, pixel_shape, capacity, device, rng):
+def build_dreamer(ctx):
     """DreamerV2 / MB-multiview: MOSER's agent with no sensory policy (the camera never moves)."""
     from moser.agent import MoserAgent
 
-    return MoserAgent(cfg, motor_dim, pixel_shape, capacity, device, rng, active_camera=False)
+    return MoserAgent(ctx.cfg, ctx.motor_dim, ctx.pixel_shape, ctx.capacity, ctx.device, ctx.rng, active_camera=False)
 
 
-def build_mb_free(cfg, motor_dim, pixel_shape, capacity, device, rng):
+def build_mb_free(ctx):
     """MB-free: MOSER's agent whose sensory SAC is trained on the env reward (intrinsic.source=env)."""
     from moser.agent import MoserAgent
 
+    cfg = ctx.cfg
     if cfg.intrinsic.source != "env" or cfg.model.condition != "none":
         raise ValueError("mb_free needs intrinsic.source=env and model.condition=none (its presets set both)")
-    return MoserAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+    return MoserAgent(cfg, ctx.motor_dim, ctx.pixel_shape, ctx.capacity, ctx.device, ctx.rng)

@@ -285,18 +285,18 @@ class DrqAgent:
         self.updates = state["updates"]
 
 
-def build_drq(cfg, motor_dim, pixel_shape, capacity, device, rng):
+def build_drq(ctx):
     """DrQ and MF-multiview (the 6-channel env does the rest): motor actions only."""
-    if cfg.joint:
+    if ctx.cfg.joint:
         raise ValueError("joint=true is MF-joint (--method mf_joint); DrQ on a fixed view has no sensory action")
-    return DrqAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+    return DrqAgent(ctx.cfg, ctx.motor_dim, ctx.pixel_shape, ctx.capacity, ctx.device, ctx.rng)
 
 
-def build_mf_joint(cfg, motor_dim, pixel_shape, capacity, device, rng):
+def build_mf_joint(ctx):
     """MF-joint: one DrQ actor for [a^m, a^s] on [z_t; c_t]."""
-    if not cfg.joint:
+    if not ctx.cfg.joint:
         raise ValueError("mf_joint needs joint=true (its presets set it)")
-    return DrqAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+    return DrqAgent(ctx.cfg, ctx.motor_dim, ctx.pixel_shape, ctx.capacity, ctx.device, ctx.rng)
 
 
 _SMALL = {"total_env_steps": 100_000, "seed_env_steps": 2000, "train_every": 2, "updates_per_train": 1,

@@ -128,12 +128,13 @@ class SugarlAgent(DrqAgent):
         self.inverse_opt.load_state_dict(state["inverse_opt"])
 
 
-def build_sugarl(cfg, motor_dim, pixel_shape, capacity, device, rng):
+def build_sugarl(ctx):
     """The paper's SUGARL (sensory_kind='fovea') or sugarl_camera (sensory_kind='camera')."""
+    cfg, pixel_shape = ctx.cfg, ctx.pixel_shape
     if (cfg.sensory_kind == "fovea") != (tuple(pixel_shape) == fovea_pixel_shape(cfg.fovea)):
         raise ValueError(f"sensory_kind={cfg.sensory_kind!r} does not match the env's frames {pixel_shape}: "
                          "--method sugarl trains on the fovea, --method sugarl_camera moves the camera")
-    return SugarlAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+    return SugarlAgent(cfg, ctx.motor_dim, pixel_shape, ctx.capacity, ctx.device, ctx.rng)
 
 
 def _fovea(preset: dict[str, Any]) -> dict[str, Any]:

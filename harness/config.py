@@ -4,12 +4,15 @@ frozen dataclasses with named presets and dotted overrides, and their checks.
 A method's config extends RunConfig (moser/config.py, baselines/drq.py, baselines/sugarl.py), adds
 its own groups, and checks itself in `check()` (each class calls super().check()); `validate`
 runs the run-level checks and then the method's. A run directory stores the resolved config
-first, so a resumed run can refuse a changed one (harness/trainer.py check_run_config).
+first, so a resumed run can refuse a changed one (harness/rundir.py RunDir.check_config).
 """
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+import types
+import typing
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, ClassVar
 
@@ -119,8 +122,9 @@ class RunConfig:
         return {}
 
     def check(self) -> None:
-        """A method's own checks, run by `validate` after the run-level ones: a subclass raises
-        ValueError (or ConfigError) for a value that cannot work and calls super().check()."""
+        """Raise ConfigError (or ValueError) for values that cannot work. Each config class checks
+        its own fields and chains super().check(); this root checks the run-level ones."""
+        _check_run_fields(self)
 
     @classmethod
     def added_options(cls) -> dict[str, Any]:
@@ -154,7 +158,46 @@ def _merge(cfg: Any, updates: dict[str, Any], where: str = "") -> Any:
             changes[key] = _merge(current, value, where + key + ".")
         else:
             changes[key] = _coerce(value, current, where + key)
+            hint = _field_types(type(cfg)).get(key)
+            if hint is not None and not _type_ok(changes[key], hint):
+                raise ConfigError(f"option {where + key!r} takes {_describe(hint)}, got {value!r}")
     return replace(cfg, **changes)
+
+
+@functools.lru_cache(maxsize=None)
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _type_ok(value: Any, hint: Any) -> bool:
+    """Whether `value` fits a field annotation (unions, None, bool, int, float, str, tuple; others pass)."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return any(_type_ok(value, arm) for arm in typing.get_args(hint))
+    if hint is type(None):
+        return value is None
+    if hint is bool:
+        return isinstance(value, bool)
+    if hint is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if hint is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if hint is str:
+        return isinstance(value, str)
+    if hint is tuple or origin is tuple:
+        return isinstance(value, tuple)
+    return True
+
+
+def _describe(hint: Any) -> str:
+    """A field annotation in words, for errors: 'an integer or none'."""
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(arm) for arm in typing.get_args(hint))
+    words = {type(None): "none", bool: "true/false", int: "an integer", float: "a number", str: "a string"}
+    if hint in words:
+        return words[hint]
+    return "numbers separated by commas" if hint is tuple or origin is tuple else str(hint)
 
 
 def _coerce(value: Any, current: Any, name: str) -> Any:
@@ -246,8 +289,18 @@ def resolve_camera(cfg: Any) -> Any:
 
 
 def validate(cfg: RunConfig) -> None:
-    """Raise ConfigError for values that cannot work: the run-level checks, then the method's own
-    (`cfg.check()`, which each config class chains with super().check())."""
+    """Raise ConfigError for values that cannot work: `cfg.check()`, which each config class
+    chains with super().check() down to RunConfig's run-level checks."""
+    try:
+        cfg.check()
+    except ConfigError:
+        raise
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+
+
+def _check_run_fields(cfg: RunConfig) -> None:
+    """The run-level checks every method shares (RunConfig.check)."""
     from harness.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
 
     choices = {"out_of_bounds": OUT_OF_BOUNDS_MODES, "render_quality": RENDER_QUALITIES,
@@ -276,12 +329,6 @@ def validate(cfg: RunConfig) -> None:
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:
             raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
     _validate_camera(cfg)
-    try:
-        cfg.check()
-    except ConfigError:
-        raise
-    except ValueError as err:
-        raise ConfigError(str(err)) from None
 
 
 def check_positive(cfg: Any, dotted: tuple[str, ...]) -> None:
@@ -318,6 +365,47 @@ def _validate_camera(cfg: RunConfig) -> None:
             check_pose(cam.pose, task.bounds, "camera.pose")
         except ValueError as err:
             raise ConfigError(str(err)) from None
+
+
+def check_env_variant(cfg: RunConfig, variant: str) -> None:
+    """ConfigError for camera options the env variant a method trains on cannot honour: a moving
+    camera (active) takes a start pose, not an MJCF view; fixed views take no distance floor; the
+    multiview variant's views are the task's. MJCF camera ids and names are checked against the
+    task's model (this loads it), so a run never fails at start on a camera that does not exist."""
+    cam = cfg.camera
+    if variant == "active" and cam.mjcf is not None:
+        raise ConfigError("camera.mjcf picks a fixed view; this method moves the camera (its start pose is "
+                          "camera.pose=d,az,el)")
+    if variant in ("fixed", "fovea") and cam.d_min is not None:
+        raise ConfigError("camera.d_min is a floor for the moving camera; a fixed view has none")
+    if variant == "multiview" and (cam.mjcf is not None or cam.pose is not None or cam.d_min is not None):
+        raise ConfigError(f"camera.mjcf / camera.pose / camera.d_min do not apply to the {variant!r} variant (its "
+                          "views are the task's)")
+    if cam.mjcf is not None and variant in ("fixed", "fovea"):
+        from harness.envs import mjcf_cameras
+        from harness.envs.tasks import UnknownTaskError
+
+        try:
+            names = mjcf_cameras(cfg.task)
+        except UnknownTaskError:
+            return  # reported by the caller, with the list of known tasks
+        if not 0 <= cam.mjcf < len(names):
+            known = ", ".join(f"{i}={n!r}" for i, n in enumerate(names)) or "none"
+            raise ConfigError(f"camera.mjcf={cam.mjcf}: {cfg.task} has no such MJCF camera; its cameras: {known}")
+
+
+def resolved_dict(cfg: RunConfig) -> dict[str, Any]:
+    """to_dict with the task's registry values filled in where the config leaves them to the task
+    (sensor_every, sensor_scale): two configs with equal resolved dicts train the same run."""
+    from harness.envs.tasks import get_task
+
+    out = to_dict(cfg)
+    task = get_task(cfg.task)
+    if out.get("sensor_every") is None:
+        out["sensor_every"] = task.sensor_every
+    if out.get("sensor_scale") is None:
+        out["sensor_scale"] = task.sensor_scale
+    return out
 
 
 def to_dict(cfg: RunConfig) -> dict[str, Any]:

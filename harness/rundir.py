@@ -1,14 +1,19 @@
-"""The run directory: the unit of resume (design decision 4).
+"""The run directory: the unit of resume (design decision 4), and its one owner, `RunDir`.
 
     <run>/config.json     resolved config, written first
-    <run>/env.json        package versions, git sha, device
+    <run>/env.json        package versions, git sha, device, learning-math history, threads
     <run>/train.csv       one row per training episode, flushed every row
     <run>/eval.csv        one row per evaluation
-    <run>/checkpoint.pt   models, optimisers, sensory replay, RNG states, counters (atomic)
+    <run>/checkpoint.pt   models, optimisers, sensory replay, RNG states, counters (harness/checkpoint.py;
+                          checkpoint.prev.pt is the one before it, checkpoint.corrupt.pt one that failed to load)
     <run>/replay/         sequence-replay chunks (atomic, one per checkpoint)
-    <run>/DONE            written when the run reached its budget
+    <run>/camera_path.csv, eval_states.npz, videos/   the latest evaluation's camera path, states and GIFs
+    <run>/DONE            written when the run reached its budget; FAILED says why a run stopped
+    <run>/.sweep.lock     held by whoever trains the run (the trainer takes it)
+    <run>/log.txt         stdout of a sweep worker (slurm-<job>.out under SLURM)
 Every file is replaced atomically (tmp + fsync + rename), so a kill -9 leaves the last
-checkpoint usable; on resume, CSV rows past the checkpoint are dropped.
+checkpoint usable; on resume, CSV rows past the checkpoint are dropped. Importing this module
+imports no torch: `reproduce status`, dry runs and plotting read run directories through it.
 """
 from __future__ import annotations
 
@@ -19,16 +24,14 @@ import os
 import platform
 import subprocess
 import sys
+import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Any, BinaryIO, Iterator
 
 import numpy as np
-import torch
-
-from harness.precision import CPU_BF16_FLAGS, cpu_flags, precision_name, resolve_precision
-
 
 @contextmanager
 def _atomic_open(path: str | Path) -> Iterator[BinaryIO]:
@@ -64,13 +67,8 @@ def atomic_write_csv(path: str | Path, fieldnames: list[str], rows: list[dict[st
 
 
 def atomic_write_json(path: str | Path, obj: Any) -> None:
+    """Write `obj` as indented, key-sorted JSON atomically."""
     atomic_write_bytes(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
-
-
-def atomic_torch_save(path: str | Path, obj: Any) -> None:
-    buf = io.BytesIO()
-    torch.save(obj, buf)
-    atomic_write_bytes(path, buf.getvalue())
 
 
 class CsvLog:
@@ -182,8 +180,12 @@ def learning_math_history(previous: dict[str, Any] | None) -> list[int]:
     return seen
 
 
-def environment_info(device: torch.device) -> dict[str, Any]:
-    """Versions, git sha and device of this run (env.json)."""
+def environment_info(device) -> dict[str, Any]:
+    """Versions, git sha and device of this run (env.json); `device` is a torch.device."""
+    import torch
+
+    from harness.precision import CPU_BF16_FLAGS, cpu_flags, precision_name, resolve_precision
+
     versions = {}
     for dist in ("moser-repro", "torch", "numpy", "mujoco", "dm-control", "gymnasium", "pandas", "matplotlib"):
         try:
@@ -206,3 +208,232 @@ def environment_info(device: torch.device) -> dict[str, Any]:
         "auto_precision": precision_name(resolve_precision("auto", device)),
         "cpu_bf16_flags": [f for f in CPU_BF16_FLAGS if f in cpu_flags()],
     }
+
+
+# ----------------------------------------------------------------------------- the run directory
+LOCK = ".sweep.lock"
+"""The lock file inside a run directory (the name predates the trainer taking it; kept so runs resume)."""
+
+_HELD: dict[str, int] = {}
+"""Run directories whose lock this process holds, with how many holders: the trainer takes the
+lock itself, and a sweep worker that already holds it (to check DONE and write FAILED) must not
+deadlock on its own flock."""
+
+
+class ConfigMismatchError(RuntimeError):
+    """The run directory holds a run with a different config."""
+
+
+@dataclass
+class RunState:
+    """What a run directory says about its run (`reproduce status`)."""
+
+    status: str
+    """'done', 'running' (its lock is held), 'failed' (FAILED file), 'stopped' (has progress, not
+    running: killed, timed out or not resumed yet) or 'not started'."""
+    step: int = 0
+    budget: int = 0
+    log: str | None = None
+    reason: str = ""
+
+
+class RunDir:
+    """One run directory: its layout, lock, markers, saved config and state, in one place.
+
+    Every module that reads or writes a run's files goes through this class (the checkpoint's
+    bytes through harness/checkpoint.py), so the layout is written down once. `done_file` is
+    the marker that says the run is finished: DONE for training runs; Fig. 1's units name theirs.
+    """
+
+    CONFIG, ENV, TRAIN, EVAL = "config.json", "env.json", "train.csv", "eval.csv"
+    CHECKPOINT, PREVIOUS, CORRUPT = "checkpoint.pt", "checkpoint.prev.pt", "checkpoint.corrupt.pt"
+    REPLAY, CAMERA_PATH, EVAL_STATES, VIDEOS = "replay", "camera_path.csv", "eval_states.npz", "videos"
+    DONE, FAILED, LOG = "DONE", "FAILED", "log.txt"
+
+    def __init__(self, path: str | Path | RunDir, done_file: str = "DONE"):
+        self.path = path.path if isinstance(path, RunDir) else Path(path)
+        self.done_file = done_file
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    def __str__(self) -> str:
+        return str(self.path)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.path)!r})"
+
+    def __truediv__(self, name: str) -> Path:
+        return self.path / name
+
+    def create(self) -> RunDir:
+        """Make the directory (and its parents); returns self."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        return self
+
+    # ----- markers ------------------------------------------------------------------------------
+    def is_done(self) -> bool:
+        """Whether the run's done marker is there."""
+        return (self.path / self.done_file).exists()
+
+    def mark_done(self, step: int) -> None:
+        """Write DONE with the env step the run ended at."""
+        atomic_write_bytes(self.path / self.DONE, f"{step}\n".encode())
+
+    def mark_failed(self, reason: str) -> None:
+        """Write FAILED with one line saying why."""
+        atomic_write_bytes(self.path / self.FAILED, (" ".join(reason.split()) + "\n").encode())
+
+    def clear_failed(self) -> None:
+        """Remove FAILED: a new attempt decides anew."""
+        (self.path / self.FAILED).unlink(missing_ok=True)
+
+    def failure(self) -> str | None:
+        """The last line of FAILED, or None when the run has not failed."""
+        path = self.path / self.FAILED
+        if not path.exists():
+            return None
+        lines = path.read_text().strip().splitlines()
+        return lines[-1] if lines else ""
+
+    def has_checkpoint(self) -> bool:
+        """Whether a checkpoint (current or previous) is there: the run has trained."""
+        return any((self.path / n).exists() for n in (self.CHECKPOINT, self.PREVIOUS))
+
+    # ----- the lock -----------------------------------------------------------------------------
+    @contextmanager
+    def lock(self, wait_s: float = 0.0) -> Iterator[bool]:
+        """Hold <run>/.sweep.lock; yields False if another process holds it for more than `wait_s`.
+        Re-entrant within a process (the sweep worker holds it around the trainer, which takes it too)."""
+        import fcntl
+
+        key = str(self.path.resolve())
+        if _HELD.get(key):
+            _HELD[key] += 1
+            try:
+                yield True
+            finally:
+                _HELD[key] -= 1
+            return
+        self.create()
+        with open(self.path / LOCK, "a") as fh:
+            deadline = time.time() + wait_s
+            while True:
+                try:
+                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except OSError:
+                    if time.time() >= deadline:
+                        yield False
+                        return
+                    time.sleep(1.0)
+            _HELD[key] = 1
+            try:
+                yield True
+            finally:
+                _HELD.pop(key, None)
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
+    def lock_held(self) -> bool:
+        """Whether another process holds the run's lock (it is training now)."""
+        import fcntl
+
+        path = self.path / LOCK
+        if not path.exists() or _HELD.get(str(self.path.resolve())):
+            return False
+        with open(path, "a") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                return True
+            fcntl.flock(fh, fcntl.LOCK_UN)
+        return False
+
+    # ----- config -------------------------------------------------------------------------------
+    def saved_config(self) -> dict[str, Any] | None:
+        """config.json as a dict (None when absent); ConfigMismatchError when it is not JSON."""
+        path = self.path / self.CONFIG
+        if not path.exists():
+            return None
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError as err:
+            raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
+
+    def check_config(self, cfg: Any) -> None:
+        """Refuse to resume this run with a config that differs from its saved one.
+
+        Allowed: the RESUMABLE_CHANGES fields, and options added after the run was saved (the
+        config class's added_options()) when they keep the value that computes what the run did.
+        A directory with no checkpoint holds nothing a resume would use (a run that failed at
+        start, before its first checkpoint): any config may take it over.
+        """
+        from harness.config import RESUMABLE_CHANGES, config_diff, to_dict
+
+        if not self.has_checkpoint():
+            return
+        old = self.saved_config()
+        if old is None:
+            return
+        new = to_dict(cfg)
+        added = type(cfg).added_options()
+        diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES
+                 and not (_dotted(old, k) == "<missing>" and k in added and _dotted(new, k) == added[k])]
+        if diffs:
+            detail = ", ".join(f"{k}: {_dotted(old, k)!r} -> {_dotted(new, k)!r}" for k in diffs[:8])
+            raise ConfigMismatchError(
+                f"{self.path} holds a run with a different config ({detail}). Use a new run directory, "
+                f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
+
+    # ----- state --------------------------------------------------------------------------------
+    def last_step(self) -> int:
+        """The env step of the last complete row of train.csv (0 when there is none)."""
+        path = self.path / self.TRAIN
+        try:
+            with open(path, "rb") as fh:
+                header = fh.readline().decode().strip().split(",")
+                fh.seek(0, os.SEEK_END)
+                fh.seek(max(0, fh.tell() - 65536))  # a row is far shorter than 64 KiB
+                lines = fh.read().decode(errors="replace").splitlines()
+        except OSError:
+            return 0
+        col = header.index("step") if "step" in header else 0
+        for line in reversed(lines[1:] if len(lines) > 1 else []):
+            fields = line.split(",")
+            if len(fields) == len(header):
+                try:
+                    return int(float(fields[col]))
+                except ValueError:
+                    continue
+        return 0
+
+    def log(self) -> str | None:
+        """The newest log beside the run: log.txt (local pool) or slurm-<job>.out (SLURM)."""
+        logs = [p for p in [self.path / self.LOG, *self.path.glob("slurm-*.out")] if p.exists()]
+        return str(max(logs, key=lambda p: p.stat().st_mtime)) if logs else None
+
+    def state(self, budget: int = 0, counts_evaluations: bool = True) -> RunState:
+        """The run's state from its files only (no scheduler is asked). `budget` is the planned env
+        steps; `counts_evaluations`: a finished run must have an evaluation row (training runs)."""
+        if not self.path.exists():
+            return RunState("not started", 0, budget)
+        step, log = self.last_step(), self.log()
+        if self.is_done():
+            evals = self.path / self.EVAL
+            if counts_evaluations and len(evals.read_text().splitlines() if evals.exists() else []) < 2:
+                return RunState("failed", step, budget, log, f"{self.done_file} is there but {evals} is missing or "
+                                "empty; restore it from a backup or remove the run directory to train it again")
+            return RunState("done", max(step, budget) if counts_evaluations else 0, budget, log)
+        if self.lock_held():
+            return RunState("running", step, budget, log)
+        reason = self.failure()
+        if reason is not None:
+            return RunState("failed", step, budget, log, reason)
+        started = step > 0 or self.has_checkpoint() or (self.path / self.TRAIN).exists()
+        return RunState("stopped" if started else "not started", step, budget, log)
+
+
+def _dotted(d: dict, dotted: str) -> Any:
+    for part in dotted.split("."):
+        d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
+    return d

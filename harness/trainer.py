@@ -1,13 +1,15 @@
 """The one training loop (design decision 9): seed steps, the update schedule, evaluation with
 the sensory policy acting, CSV logs, checkpoints and resume.
 
-A method is an agent with begin_episode / begin_evaluation / act / observe / end_episode / train /
-checkpoint / restore; baselines add agents, not loops. Checkpoints are taken at episode boundaries and every
+A method is an agent (the contract: harness/agent.py) built from an AgentContext; baselines add
+agents, not loops. The trainer owns its run directory while it trains (harness/rundir.py RunDir:
+it takes the run's lock itself). Checkpoints are taken at episode boundaries and every
 episode's env seed is derived from (run seed, episode index), so a resumed run continues
 exactly as an uninterrupted one would (on CPU).
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from dataclasses import dataclass
@@ -17,10 +19,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from harness.config import RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
+from harness import checkpoint
+from harness.agent import AgentContext, check_agent
+from harness.config import RunConfig, check_env_variant, to_dict
 from harness.replay import rows_for_budget
-from harness.rundir import (CsvLog, atomic_savez, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info,
-                          learning_math_history, read_csv, trim_csv)
+from harness.rundir import (LOCK, ConfigMismatchError, CsvLog, RunDir, atomic_savez, atomic_write_csv, atomic_write_json,
+                            environment_info, learning_math_history, read_csv, trim_csv)
+
+__all__ = ["Trainer", "train", "episode_seed", "check_run_config", "ConfigMismatchError", "RunFailedError", "RunBusyError",
+           "TRAIN_COLUMNS", "EVAL_COLUMNS"]
 
 TRAIN_COLUMNS = [
     "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
@@ -35,12 +42,12 @@ EVAL_COLUMNS = [
 ]
 
 
-class ConfigMismatchError(RuntimeError):
-    """The run directory holds a run with a different config."""
-
-
 class RunFailedError(RuntimeError):
-    """Training hit a non-finite loss; the last good checkpoint is kept."""
+    """Training hit a non-finite loss, or no checkpoint loads; the last good checkpoint is kept."""
+
+
+class RunBusyError(RuntimeError):
+    """Another process holds the run directory's lock (it is training it now)."""
 
 
 def resolve_device(name: str) -> torch.device:
@@ -63,47 +70,43 @@ class Counters:
     wall_s: float = 0.0
 
 
-def _episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
-    # Disjoint streams for training and evaluation episodes.
+def episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
+    """The env seed of training (or evaluation) episode `index` of a run seeded `seed`: disjoint
+    streams for the two, derived from the run seed alone so that a resumed run replays them."""
     return (seed * 1_000_003 + index * 2 + int(evaluation)) % (2**31 - 1)
 
 
-def check_run_config(run_dir: Path, cfg: RunConfig) -> None:
-    """Refuse to resume `run_dir` with a config that differs from its saved one.
-
-    Allowed: the RESUMABLE_CHANGES fields, and options added after the run was saved
-    (the config class's added_options()) when they keep the value that computes what the run did.
-    A directory with no checkpoint holds nothing a resume would use (a run that failed at start,
-    before its first checkpoint): any config may take it over.
-    """
-    path = Path(run_dir) / "config.json"
-    if not path.exists() or not any((Path(run_dir) / n).exists() for n in ("checkpoint.pt", "checkpoint.prev.pt")):
-        return
-    new = to_dict(cfg)
-    try:
-        old = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
-    added = type(cfg).added_options()
-    diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES
-             and not (_get(old, k) == "<missing>" and k in added and _get(new, k) == added[k])]
-    if diffs:
-        detail = ", ".join(f"{k}: {_get(old, k)!r} -> {_get(new, k)!r}" for k in diffs[:8])
-        raise ConfigMismatchError(
-            f"{run_dir} holds a run with a different config ({detail}). Use a new run directory, "
-            f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
+def check_run_config(run_dir: str | Path, cfg: RunConfig) -> None:
+    """Refuse to resume `run_dir` with a config that differs from its saved one (RunDir.check_config)."""
+    RunDir(run_dir).check_config(cfg)
 
 
 class Trainer:
     """Runs one (method, task, seed) in `run_dir`, resuming from its checkpoint when present."""
 
     def __init__(self, cfg: RunConfig, run_dir: str | Path, make_agent, env_variant: str = "active", quiet: bool = False):
+        self.cfg, self.quiet = cfg, quiet
+        self.rundir = RunDir(run_dir).create()
+        self.run_dir = self.rundir.path
+        # Held until close(): nobody else trains, or takes over, this directory meanwhile.
+        self._lock = contextlib.ExitStack()
+        if not self._lock.enter_context(self.rundir.lock()):
+            self._lock.close()
+            raise RunBusyError(f"another process is training {self.run_dir} (it holds {self.run_dir / LOCK}); "
+                               "wait for it or stop it first")
+        try:
+            self._build(make_agent, env_variant)
+        except BaseException:
+            self.close()
+            raise
+
+    def _build(self, make_agent, env_variant: str) -> None:
         from harness.envs import make_env  # dm_control is imported only when training
 
-        self.cfg, self.run_dir, self.quiet = cfg, Path(run_dir), quiet
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        cfg = self.cfg
         if cfg.threads:  # before env.json records the thread count
             torch.set_num_threads(cfg.threads)
+        check_env_variant(cfg, env_variant)  # before config.json is written
         self._check_config()
         self.device = resolve_device(cfg.device)
         from harness.precision import emulated_bf16_warning
@@ -116,11 +119,7 @@ class Trainer:
             env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds,
                               camera_pose=cfg.camera.pose, d_min=cfg.camera.d_min)
         elif env_variant in ("fixed", "fovea"):
-            if cfg.camera.d_min is not None:
-                raise ValueError("camera.d_min is a floor for the moving camera; a fixed view has none")
             env_kwargs.update(camera=cfg.camera.mjcf, camera_pose=cfg.camera.pose)
-        elif cfg.camera.mjcf is not None or cfg.camera.pose is not None or cfg.camera.d_min is not None:
-            raise ValueError(f"camera.mjcf / camera.pose do not apply to the {env_variant!r} variant (its views are the task's)")
         env_kwargs.update(cfg.env_options(env_variant))
         self.env = make_env(cfg.task, env_variant, seed=cfg.seed, **env_kwargs)
         self.eval_env = make_env(cfg.task, env_variant, seed=cfg.seed + 10_000, **env_kwargs)
@@ -129,19 +128,20 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed)
         pixel_shape = tuple(self.env.observation_space["pixels"].shape)
         capacity = min(cfg.replay_capacity, rows_for_budget(cfg.total_env_steps, self.env.task.episode_steps, self.action_repeat))
-        self.agent = make_agent(cfg, self.env.motor_dim, pixel_shape, capacity, self.device, self.rng)
+        ctx = AgentContext(cfg, self.env.motor_dim, pixel_shape, capacity, self.device, self.rng, env_variant)
+        self.agent = check_agent(make_agent(ctx), make_agent)
         self.counters = Counters()
         self._resume()
         # train.csv: the trainer's columns, then the metrics the agent declares (no whitelist).
         self.train_columns = TRAIN_COLUMNS + [m for m in getattr(self.agent, "metrics", ()) if m not in TRAIN_COLUMNS]
-        self.train_log = CsvLog(self.run_dir / "train.csv", self.train_columns)
-        self.eval_log = CsvLog(self.run_dir / "eval.csv", EVAL_COLUMNS)
+        self.train_log = CsvLog(self.rundir / RunDir.TRAIN, self.train_columns)
+        self.eval_log = CsvLog(self.rundir / RunDir.EVAL, EVAL_COLUMNS)
 
     # ----- run directory ----------------------------------------------------------------------
     def _check_config(self) -> None:
-        check_run_config(self.run_dir, self.cfg)
-        atomic_write_json(self.run_dir / "config.json", to_dict(self.cfg))
-        env_path = self.run_dir / "env.json"
+        self.rundir.check_config(self.cfg)
+        atomic_write_json(self.rundir / RunDir.CONFIG, to_dict(self.cfg))
+        env_path = self.rundir / RunDir.ENV
         try:
             previous = json.loads(env_path.read_text()) if env_path.exists() else None
         except json.JSONDecodeError:
@@ -158,61 +158,39 @@ class Trainer:
         atomic_write_json(env_path, info)
 
     def _resume(self) -> None:
-        # checkpoint.pt, else the one before it (checkpoint.prev.pt): a file cut short by a disk
-        # fault or a copy, or a kill between the rotation and the write, costs one interval.
-        candidates = [p for p in (self.run_dir / "checkpoint.pt", self.run_dir / "checkpoint.prev.pt") if p.exists()]
-        if not candidates:
+        try:
+            state = checkpoint.load(self.rundir, self.device, log=lambda text: print(text, flush=True))
+        except checkpoint.CheckpointError as err:
+            raise RunFailedError(str(err)) from None
+        if state is None:
             # Nothing to resume from: logs and replay chunks of a run killed before its first
             # checkpoint are stale.
-            for name in ("train.csv", "eval.csv"):
-                (self.run_dir / name).unlink(missing_ok=True)
-            self.agent.replay.load(self.run_dir / "replay", 0)
+            for name in (RunDir.TRAIN, RunDir.EVAL):
+                (self.rundir / name).unlink(missing_ok=True)
+            self.agent.replay.load(self.rundir / RunDir.REPLAY, 0)
             return
-        state, problems = None, []
-        for ckpt_path in candidates:
-            try:
-                state = torch.load(ckpt_path, map_location=self.device, weights_only=False)
-                for key in ("agent", "counters", "numpy_rng", "torch_rng"):
-                    state[key]  # noqa: B018 - a truncated or foreign pickle fails here, not halfway through restoring
-                break
-            except Exception as err:  # noqa: BLE001 - any unreadable file: zip, pickle or EOF errors
-                problems.append(f"{ckpt_path} cannot be loaded ({type(err).__name__}: {str(err)[:200]})")
-                print(f"[checkpoint] {problems[-1]}", flush=True)
-                state = None
-        if state is None:
-            raise RunFailedError("; ".join(problems) + f". Remove {self.run_dir} to start the run over.")
-        if ckpt_path.name != "checkpoint.pt":
-            broken = self.run_dir / "checkpoint.pt"
-            if broken.exists():  # kept for inspection, and so the next rotation does not keep it as 'previous'
-                broken.replace(self.run_dir / "checkpoint.corrupt.pt")
-            ckpt_path.replace(self.run_dir / "checkpoint.pt")
-            print(f"[checkpoint] resuming from the previous checkpoint instead (env step "
-                  f"{state['counters']['env_steps']:,}); the work after it is redone", flush=True)
         self.agent.restore(state["agent"])
         # Replay chunks are append-only and the checkpoint holds its row count, so an older
         # checkpoint loads too (chunks written after it are dropped).
-        self.agent.replay.load(self.run_dir / "replay", state["agent"]["replay_rows"])
+        self.agent.replay.load(self.rundir / RunDir.REPLAY, state["agent"]["replay_rows"])
         self.counters = Counters(**state["counters"])
         self.rng.bit_generator.state = state["numpy_rng"]
         torch.set_rng_state(state["torch_rng"])
         if torch.cuda.is_available() and state.get("cuda_rng") is not None:
             torch.cuda.set_rng_state_all(state["cuda_rng"])
-        for name in ("train.csv", "eval.csv"):
-            trim_csv(self.run_dir / name, self.counters.env_steps)
+        for name in (RunDir.TRAIN, RunDir.EVAL):
+            trim_csv(self.rundir / name, self.counters.env_steps)
         self._log(f"[resume] {self.run_dir} from env step {self.counters.env_steps:,} "
                   f"({self.counters.episodes} episodes, {self.agent.updates} updates)")
 
     def _checkpoint(self) -> None:
-        self.agent.replay.flush(self.run_dir / "replay")
+        self.agent.replay.flush(self.rundir / RunDir.REPLAY)
         state = {
             "agent": self.agent.checkpoint(), "counters": vars(self.counters).copy(),
             "numpy_rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
             "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
         }
-        path = self.run_dir / "checkpoint.pt"
-        if path.exists():  # keep one previous checkpoint: _resume falls back to it
-            path.replace(self.run_dir / "checkpoint.prev.pt")
-        atomic_torch_save(path, state)
+        checkpoint.save(self.rundir, state)
         self._log(f"[checkpoint] env step {self.counters.env_steps:,}")
 
     def _log(self, text: str) -> None:
@@ -223,8 +201,9 @@ class Trainer:
     def run(self) -> dict[str, Any]:
         """Train to total_env_steps; returns the last evaluation row."""
         cfg, c = self.cfg, self.counters
-        if (self.run_dir / "DONE").exists() and c.env_steps >= cfg.total_env_steps:
+        if self.rundir.is_done() and c.env_steps >= cfg.total_env_steps:
             self._log(f"[done] {self.run_dir} already finished at env step {c.env_steps:,}")
+            self.close()
             return self.last_eval()
         start_wall = time.time() - c.wall_s
         try:
@@ -242,18 +221,18 @@ class Trainer:
                     c.next_checkpoint = c.env_steps + cfg.checkpoint_every_env_steps
                     c.wall_s = time.time() - start_wall
                     self._checkpoint()
+            self.rundir.mark_done(c.env_steps)  # inside the lock
         except FloatingPointError as err:
-            (self.run_dir / "FAILED").write_text(f"non-finite loss at env step {c.env_steps}: {err}\n")
+            self.rundir.mark_failed(f"non-finite loss at env step {c.env_steps}: {err}")
             raise RunFailedError(f"{err} at env step {c.env_steps:,}; the run stopped and its last good checkpoint "
                                  f"in {self.run_dir} is kept") from None
         finally:
             self.close()
-        (self.run_dir / "DONE").write_text(f"{c.env_steps}\n")
         return self.last_eval()
 
     def _train_episode(self, start_wall: float) -> None:
         cfg, c, env, agent = self.cfg, self.counters, self.env, self.agent
-        obs, info = env.reset(seed=_episode_seed(cfg.seed, c.episodes))
+        obs, info = env.reset(seed=episode_seed(cfg.seed, c.episodes))
         agent.begin_episode(obs, training=True)
         ep_return, length, poses, train_stats, n_train = 0.0, 0, [info["camera_pose"]], {}, 0
         t0 = time.time()
@@ -302,9 +281,9 @@ class Trainer:
         cfg, c, env, agent = self.cfg, self.counters, self.eval_env, self.agent
         returns, poses, finals, frames = [], [], [], []
         for i in range(cfg.eval_episodes):
-            episode_seed = _episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True)
-            obs, info = env.reset(seed=episode_seed)
-            agent.begin_evaluation(episode_seed)
+            eval_seed = episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True)
+            obs, info = env.reset(seed=eval_seed)
+            agent.begin_evaluation(eval_seed)
             agent.begin_episode(obs, training=False)
             total, done = 0.0, False
             video = cfg.save_video and i == 0
@@ -336,7 +315,7 @@ class Trainer:
         self.eval_log.write(row)
         self._write_camera_path(path, c.env_steps)
         # eval_states.npz: the latest evaluation's first episode, to re-render from other poses.
-        atomic_savez(self.run_dir / "eval_states.npz", state=np.asarray(states), action=np.asarray(actions, np.float32),
+        atomic_savez(self.rundir / RunDir.EVAL_STATES, state=np.asarray(states), action=np.asarray(actions, np.float32),
                      camera_pose=np.asarray([p for p in path], np.float64), step=np.asarray(c.env_steps))
         c.evals += 1
         c.next_eval = (c.env_steps // cfg.eval_every_env_steps + 1) * cfg.eval_every_env_steps
@@ -355,7 +334,7 @@ class Trainer:
         """camera_path.csv: the latest evaluation's first-episode camera path (for Fig. 6-style plots)."""
         rows = [{"eval_step": step, "t": t, "camera_d": f"{p[0]:.6g}", "camera_az": f"{p[1]:.6g}", "camera_el": f"{p[2]:.6g}"}
                 for t, p in enumerate(path)]
-        atomic_write_csv(self.run_dir / "camera_path.csv", ["eval_step", "t", "camera_d", "camera_az", "camera_el"], rows)
+        atomic_write_csv(self.rundir / RunDir.CAMERA_PATH, ["eval_step", "t", "camera_d", "camera_az", "camera_el"], rows)
 
     def _video_frame(self, obs: dict) -> np.ndarray:
         agent_view = obs["pixels"][:3]
@@ -365,13 +344,14 @@ class Trainer:
     def _write_video(self, frames: list[np.ndarray], step: int) -> None:
         import imageio.v2 as imageio
 
-        out = self.run_dir / "videos"
+        out = self.rundir / RunDir.VIDEOS
         out.mkdir(exist_ok=True)
         big = [np.kron(f, np.ones((3, 3, 1), np.uint8)) for f in frames]  # 3x upscale for viewing
         imageio.mimsave(out / f"eval_{step:09d}.gif", big, duration=0.04)
 
     def last_eval(self) -> dict[str, Any]:
-        rows = read_csv(self.run_dir / "eval.csv") if (self.run_dir / "eval.csv").exists() else []
+        path = self.rundir / RunDir.EVAL
+        rows = read_csv(path) if path.exists() else []
         return rows[-1] if rows else {}
 
     def close(self) -> None:
@@ -382,14 +362,12 @@ class Trainer:
         for env in (getattr(self, "env", None), getattr(self, "eval_env", None)):
             if env is not None:
                 env.close()
-
-
-def _get(d: dict, dotted: str) -> Any:
-    for part in dotted.split("."):
-        d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
-    return d
+        self._lock.close()  # the run's lock, last
 
 
 def train(cfg: RunConfig, run_dir: str | Path, make_agent, quiet: bool = False, env_variant: str = "active") -> dict:
-    """Train (or resume) one run of any method; returns the last evaluation row."""
+    """Train (or resume) one run of any method in `run_dir`; returns the last evaluation row.
+
+    make_agent: the method's builder, AgentContext -> Agent (harness/agent.py). RunBusyError when
+    another process trains the directory, ConfigMismatchError when it holds another config."""
     return Trainer(cfg, run_dir, make_agent, env_variant=env_variant, quiet=quiet).run()

@@ -124,6 +124,9 @@ class DreamerConfig(RunConfig):
     """A fixed-view Dreamer has no sensory action: its decoder sees the latent only."""
     motor: MotorConfig = field(default_factory=MotorConfig)
 
+    HAS_SENSORY_POLICY: ClassVar[bool] = False
+    """Whether the config carries a sensory policy whose action the decoder may be conditioned on."""
+
     def check(self) -> None:
         """World model and motor checks; a fixed-view Dreamer's decoder sees no view condition."""
         if self.model.condition not in CONDITIONS:
@@ -131,7 +134,7 @@ class DreamerConfig(RunConfig):
         check_positive(self, ("batch", "motor.horizon", "model.deter", "model.stoch", "model.classes"))
         if self.seq_len < 2:
             raise ConfigError(f"seq_len must be >= 2, got {self.seq_len}")
-        if not hasattr(self, "sensory") and self.model.condition != "none":
+        if not self.HAS_SENSORY_POLICY and self.model.condition != "none":
             raise ConfigError(f"model.condition={self.model.condition!r} needs a sensory policy; a fixed-view Dreamer takes none")
         super().check()
 
@@ -145,6 +148,7 @@ class MoserConfig(DreamerConfig):
     sensory: SensoryConfig = field(default_factory=SensoryConfig)
 
     ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"sensory.reward_baseline": 0.0}
+    HAS_SENSORY_POLICY: ClassVar[bool] = True
 
     def check(self) -> None:
         """The sensory policy and the intrinsic rewards."""

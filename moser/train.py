@@ -1,14 +1,14 @@
-"""MOSER's agent factory: what the trainer (harness/trainer.py) calls to build MOSER's agent.
+"""MOSER's agent builder: what the trainer (harness/trainer.py) calls to build MOSER's agent.
 
 `reproduce train` is reproduce/train.py; harness.trainer.train trains or resumes one run.
 """
 from __future__ import annotations
 
-from moser.config import MoserConfig
+from harness.agent import AgentContext
 
 
-def build_agent(cfg: MoserConfig, motor_dim, pixel_shape, capacity, device, rng):
-    """The agent factory the trainer calls for MOSER."""
+def build_agent(ctx: AgentContext):
+    """The agent builder the trainer calls for MOSER (the agent contract: harness/agent.py)."""
     from moser.agent import MoserAgent
 
-    return MoserAgent(cfg, motor_dim, pixel_shape, capacity, device, rng)
+    return MoserAgent(ctx.cfg, ctx.motor_dim, ctx.pixel_shape, ctx.capacity, ctx.device, ctx.rng)

@@ -36,6 +36,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+def register_command(name: str, target: str, help_text: str, replace: bool = False) -> None:
+    """Add `reproduce NAME` running 'module:function(argv) -> exit code' (an analysis, a tool);
+    plugin modules call it (reproduce/registry.py load_plugins, docs/extending.md)."""
+    if ":" not in target:
+        raise ValueError(f"command {name!r}: target must be 'module:function', got {target!r}")
+    if name in COMMANDS and not replace and COMMANDS[name][0] != target:
+        raise ValueError(f"command {name!r} exists already; pick another name or pass replace=True")
+    COMMANDS[name] = (target, help_text)
+
+
 def _usage() -> str:
     from reproduce.experiments import EXPERIMENTS
 

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from harness.envs.tasks import TASKS, suite_tasks
 from reproduce.registry import ABLATIONS, METHODS, SENSOR_FREQUENCIES, RunSpec
 
-DMC_TASKS = ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")
-JACO_TASKS = ("jaco_reach_top_left", "jaco_reach_top_right", "jaco_reach_bottom_left", "jaco_reach_bottom_right")
+DMC_TASKS = suite_tasks("dmc")
+JACO_TASKS = suite_tasks("jaco")
 TABLE1_METHODS = ("moser", "sugarl", "mb_free", "mf_joint", "mb_multiview", "mf_multiview")
 SEEDS = {"smoke": 1, "small": 2, "paper": 4}
 """Default seeds per profile (the paper: four)."""
@@ -54,6 +55,16 @@ class ExperimentSpec:
     """Experiments whose runs this one also reads (their runs are part of its plan)."""
     source: str = "eval"
     """Which run CSV feeds its results: 'eval' (eval.csv) or 'train' (train.csv: alpha, intrinsic terms)."""
+    columns: tuple[str, ...] = ()
+    """Value columns its drawer needs beyond step and return: a results CSV without them is refused
+    with one line (reproduce/results.py read_results)."""
+    drawer: str = ""
+    """'module:function(frame, out_dir, Options) -> list[Path]' drawing its figures and tables from its
+    results frame (`reproduce plot`); empty: nothing is drawn."""
+    paper: str = ""
+    """The paper's side in the report: what its figure shows (captions quoted where short)."""
+    paper_numbers: tuple[str, tuple[str, ...] | None] | None = None
+    """(appendix table, its tasks or None for all) whose published numbers the report shows beside ours."""
 
 
 _ABLATION_VARIANTS = tuple((f"-{name}", (override,)) for name, (override, _) in ABLATIONS.items())
@@ -72,41 +83,88 @@ CAMERA_VARIANTS: tuple[Variant, ...] = (
 
 EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
     ExperimentSpec("fig3", "Fig. 3", "DMC learning curves: MOSER and the five baselines on four tasks",
-                   cells=(Cell(TABLE1_METHODS, DMC_TASKS),)),
+                   cells=(Cell(TABLE1_METHODS, DMC_TASKS),),
+                   drawer="reproduce.figures.curves:fig3",
+                   paper='Fig. 3: “The solid curves show the average episodic returns and the shaded region indicates the performance range under different runs” (four seeds, four DMC tasks).',
+                   paper_numbers=("table1", DMC_TASKS)),
     ExperimentSpec("fig4", "Fig. 4", "Jaco reach aggregates (rliable IQM, mean, median, optimality gap)",
-                   cells=(Cell(TABLE1_METHODS, JACO_TASKS),)),
+                   cells=(Cell(TABLE1_METHODS, JACO_TASKS),),
+                   drawer="reproduce.figures.aggregates:fig4",
+                   paper='Fig. 4: “Aggregate metrics on Jaco Arm tasks of MOSER and the baselines with 95% confidence intervals”; MOSER leads on mean, median and IQM.',
+                   paper_numbers=("table1", ('jaco_arm',))),
     ExperimentSpec("fig5a", "Fig. 5a", "ablations: w/o VWM, AMIM, NFP, FRM on the DMC tasks",
-                   cells=(Cell(("moser",), DMC_TASKS, (DEFAULT, *_ABLATION_VARIANTS)),)),
+                   cells=(Cell(("moser",), DMC_TASKS, (DEFAULT, *_ABLATION_VARIANTS)),),
+                   drawer="reproduce.figures.bars:fig5a",
+                   paper='Fig. 5a: ablation of the viewpoint condition and the three intrinsic rewards; “Removing any one will result in decreased performance” (error bars: std over four seeds).',
+                   paper_numbers=("table2", None)),
     ExperimentSpec("fig5b", "Fig. 5b", "sensory-action frequency k = 2..10 on the DMC tasks",
-                   cells=(Cell(("moser",), DMC_TASKS, _FREQUENCY_VARIANTS),)),
+                   cells=(Cell(("moser",), DMC_TASKS, _FREQUENCY_VARIANTS),),
+                   drawer="reproduce.figures.bars:fig5b",
+                   paper='Fig. 5b: sensory action every k = 2..10 motor actions; Quadruped Run prefers small k, Cheetah Run and Walker Walk do best at k = 10.'),
     ExperimentSpec("fig6", "Fig. 6", "the camera parameters MOSER ends with, per task",
-                   cells=(Cell(("moser",), DMC_TASKS + JACO_TASKS),)),
+                   cells=(Cell(("moser",), DMC_TASKS + JACO_TASKS),),
+                   columns=('camera_d', 'camera_az', 'camera_el', 'final_camera_d', 'final_camera_az', 'final_camera_el'),
+                   drawer="reproduce.figures.cameras:fig6",
+                   paper='Fig. 6: the camera parameters (d, β, h) MOSER ends with per task (angles in radians); cameras are closer on Cheetah, Walker and Reacher than on Quadruped, and elevations are negative.'),
     ExperimentSpec("fig7", "Fig. 7", "Quadruped Run: DreamerV2 and DrQ on the default camera, MOSER's camera and two cameras",
                    # MOSER's camera comes from its fig3 run; the two-camera runs are fig3's too (their curves
                    # pass 500K), so nothing is trained twice.
                    cells=(Cell(("dreamerv2", "drq"), ("quadruped_run",), budget=_FIG7_BUDGET),
                           Cell(("dreamerv2", "drq"), ("quadruped_run",), (("moser-camera", ()),), budget=_FIG7_BUDGET,
                                camera_from="moser"),
-                          Cell(("mb_multiview", "mf_multiview"), ("quadruped_run",)))),
-    ExperimentSpec("table1", "Table 1 (appendix)", "final returns of every method, beside the paper's", reads=("fig3", "fig4")),
-    ExperimentSpec("table2", "Table 2 (appendix)", "final returns of the ablations, beside the paper's", reads=("fig5a",)),
+                          Cell(("mb_multiview", "mf_multiview"), ("quadruped_run",))),
+                   drawer="reproduce.figures.bars:fig7",
+                   paper="Fig. 7: DreamerV2 and DrQ on Quadruped Run at 100K/250K/500K with the default camera, MOSER's camera and two cameras; MOSER's camera helps both at the intermediate and final stages."),
+    ExperimentSpec("table1", "Table 1 (appendix)", "final returns of every method, beside the paper's", reads=("fig3", "fig4"),
+                   drawer="reproduce.figures.tables:table1",
+                   paper='Appendix Table 1: final return, mean ± std over 4 seeds x 10 episodes.'),
+    ExperimentSpec("table2", "Table 2 (appendix)", "final returns of the ablations, beside the paper's", reads=("fig5a",),
+                   drawer="reproduce.figures.tables:table2",
+                   paper='Appendix Table 2: final return of the ablations, mean ± std over 4 seeds.'),
     ExperimentSpec("alpha", "Appendix Fig. 4", "the sensory SAC's temperature over training",
-                   cells=(Cell(("moser",), DMC_TASKS),), source="train"),
+                   cells=(Cell(("moser",), DMC_TASKS),), source="train",
+                   columns=('sensor_alpha',),
+                   drawer="reproduce.figures.curves:alpha",
+                   paper='Appendix Fig. 4: the sensory SAC temperature over training.'),
     ExperimentSpec("intrinsic", "Appendix E.4", "AMIM, NFP and FRM over training",
-                   cells=(Cell(("moser",), DMC_TASKS),), source="train"),
+                   cells=(Cell(("moser",), DMC_TASKS),), source="train",
+                   columns=('r_amim', 'r_nfp', 'r_frm'),
+                   drawer="reproduce.figures.curves:intrinsic",
+                   paper='Appendix E.4: the AMIM, NFP and FRM rewards over training.'),
     # The harness's own checks (no paper counterpart); their default runs are fig3's.
     ExperimentSpec("precision", "harness (docs/moser.md, Speed)",
                    "MOSER on walker_walk in the default precision (bf16 where native) and in fp32: the curves should overlap",
-                   cells=(Cell(("moser",), ("walker_walk",), (DEFAULT, ("fp32", ("precision=fp32",)))),)),
+                   cells=(Cell(("moser",), ("walker_walk",), (DEFAULT, ("fp32", ("precision=fp32",)))),),
+                   drawer="reproduce.figures.curves:comparison",
+                   paper="No counterpart: the paper does not say which arithmetic it trained in. The harness's check that bf16 learns as fp32 does (docs/moser.md, Speed)."),
     ExperimentSpec("fixed_camera", "harness (docs/baselines.md)",
                    "MOSER beside DreamerV2 and DrQ on walker_walk's default camera (MJCF camera 0), same budget and "
                    "evaluation episodes: the paper's main claim at the profile's scale",
-                   cells=(Cell(("moser", "dreamerv2", "drq"), ("walker_walk",)),)),
+                   cells=(Cell(("moser", "dreamerv2", "drq"), ("walker_walk",)),),
+                   drawer="reproduce.figures.curves:comparison",
+                   paper="No counterpart on Walker Walk: Fig. 7 compares DreamerV2 and DrQ on the default and on MOSER's camera for Quadruped Run only. Table 1's claim that MOSER beats fixed cameras, at the harness's scale (docs/baselines.md)."),
     ExperimentSpec("camera_variants", "harness (docs/viewpoints.md)",
                    "MOSER on walker_walk as the release has it; with a distance floor d >= 1 and a per-axis "
                    "sensory scale (0.25, 4.5, 4.5); with r^s centred by a running mean before the sensory SAC stores it",
-                   cells=(Cell(("moser",), ("walker_walk",), CAMERA_VARIANTS),)),
+                   cells=(Cell(("moser",), ("walker_walk",), CAMERA_VARIANTS),),
+                   drawer="reproduce.figures.curves:comparison",
+                   paper="No counterpart: §5.4 reports that MOSER places the camera closer for cheetah, walker and reacher than for quadruped. The harness's check of the release's sensory setup against a distance floor with a per-axis scale, and against r^s centred by a running mean (docs/viewpoints.md)."),
 )}
+
+
+def register_experiment(spec: ExperimentSpec, replace: bool = False) -> ExperimentSpec:
+    """Add `spec` to EXPERIMENTS: `reproduce <name>` plans, trains, collects and plots it
+    (docs/extending.md, "A new experiment"). Its methods must be registered, its reads known."""
+    for cell in spec.cells:
+        _check(cell.methods, METHODS, "method")
+        _check(cell.tasks, tuple(TASKS), "task")
+    _check(spec.reads, EXPERIMENTS, "experiment")
+    if spec.source not in ("eval", "train"):
+        raise ExperimentError(f"experiment {spec.name!r}: source must be 'eval' or 'train', got {spec.source!r}")
+    if spec.name in EXPERIMENTS and not replace and EXPERIMENTS[spec.name] != spec:
+        raise ExperimentError(f"experiment {spec.name!r} is registered already; pick another name or pass replace=True")
+    EXPERIMENTS[spec.name] = spec
+    return spec
 
 
 def get_experiment(name: str) -> ExperimentSpec:
@@ -120,6 +178,16 @@ def _check(names, valid, what: str) -> None:
     bad = [n for n in names if n not in valid]
     if bad:
         raise ExperimentError(f"unknown {what} {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
+
+
+def resolves_to_default(method: str, task: str, profile: str, overrides: list[str]) -> bool:
+    """Whether `overrides` leave `method`'s config on `task` at `profile` as it is by default (Fig. 5b's
+    k equal to the task's own k): such a variant is the default run, not a second one."""
+    from harness.config import resolved_dict
+    from reproduce.registry import method_config
+
+    return (resolved_dict(method_config(method, profile, overrides, task=task))
+            == resolved_dict(method_config(method, profile, task=task)))
 
 
 def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None) -> list[RunSpec]:
@@ -137,7 +205,11 @@ def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None) ->
                 extra = list(overrides)
                 if profile in cell.budget:
                     extra.append(f"total_env_steps={cell.budget[profile]}")
+                same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra)
                 for seed in range(seeds):
+                    if same_as_default:  # trained once: the default run, shown as this variant
+                        runs.append(RunSpec(method, task, seed, profile, setting=label))
+                        continue
                     if cell.camera_from is None:
                         runs.append(RunSpec(method, task, seed, profile, tuple(extra), label))
                         continue
@@ -153,7 +225,7 @@ def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None
     _check([profile], PROFILES, "profile")
     exp = get_experiment(name)
     if tasks is not None:
-        _check(tasks, DMC_TASKS + JACO_TASKS, "task")
+        _check(tasks, tuple(TASKS), "task")
     if methods is not None:
         _check(methods, METHODS, "method")
     seeds = SEEDS[profile] if seeds is None else seeds

@@ -437,7 +437,7 @@ def main(argv: list[str] | None = None) -> int:
     """`reproduce fig1 [--profile smoke|small|paper] [--seeds N] [--out results/] ...`."""
     p = argparse.ArgumentParser(prog="reproduce fig1", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--profile", default="smoke", choices=PROFILE_NAMES)
+    p.add_argument("--profile", "--preset", dest="profile", default="smoke", choices=PROFILE_NAMES)
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: the preset's)")
     p.add_argument("--viewpoints", default=None,
                    help=f"comma list, default all: {','.join(v.name for v in VIEWPOINTS)}")

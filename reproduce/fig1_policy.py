@@ -24,7 +24,8 @@ import torch.nn as nn
 import torch.nn.functional as F
 
 from harness.config import SacConfig
-from harness.rundir import atomic_savez, atomic_torch_save, atomic_write_json
+from harness.checkpoint import atomic_torch_save
+from harness.rundir import atomic_savez, atomic_write_json
 from harness.sac import SAC
 from harness.trainer import resolve_device
 from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam

@@ -16,27 +16,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from reproduce.experiments import get_experiment
+from reproduce.experiments import EXPERIMENTS, get_experiment
 from reproduce.figures.common import Options, PlotError, canonical_order
 from reproduce.registry import load
 from reproduce.results import MissingResultsError, ResultsError, read_results
 
-DRAWERS: dict[str, str] = {
-    "fig3": "reproduce.figures.curves:fig3",
-    "fig4": "reproduce.figures.aggregates:fig4",
-    "fig5a": "reproduce.figures.bars:fig5a",
-    "fig5b": "reproduce.figures.bars:fig5b",
-    "fig6": "reproduce.figures.cameras:fig6",
-    "fig7": "reproduce.figures.bars:fig7",
-    "table1": "reproduce.figures.tables:table1",
-    "table2": "reproduce.figures.tables:table2",
-    "alpha": "reproduce.figures.curves:alpha",
-    "intrinsic": "reproduce.figures.curves:intrinsic",
-    "precision": "reproduce.figures.curves:comparison",
-    "camera_variants": "reproduce.figures.curves:comparison",
-    "fixed_camera": "reproduce.figures.curves:comparison",
-}
-"""Experiment -> 'module:function(frame, out_dir, Options) -> list[Path]' drawing it."""
+def drawers() -> dict[str, str]:
+    """Experiment -> its spec's drawer, 'module:function(frame, out_dir, Options) -> list[Path]'
+    (registered experiments included)."""
+    return {e.name: e.drawer for e in EXPERIMENTS.values() if e.drawer}
 
 
 def results_path(name: str, source: str | Path | None = None, results: str | Path = "results") -> Path:
@@ -64,23 +52,24 @@ def load_frame(name: str, source: str | Path | None = None, results: str | Path 
 
 def draw(name: str, frame: pd.DataFrame, out: str | Path = "paper_figures", opts=None) -> list[Path]:
     """Draw experiment `name` from `frame` into folder `out`; returns the files written."""
-    if name not in DRAWERS:
-        raise PlotError(f"no figure or table is drawn for experiment {name!r}; drawn: {', '.join(DRAWERS)}")
-    return load(DRAWERS[name])(canonical_order(frame), Path(out), opts or Options())
+    drawn = drawers()
+    if name not in drawn:
+        raise PlotError(f"no figure or table is drawn for experiment {name!r}; drawn: {', '.join(drawn)}")
+    return load(drawn[name])(canonical_order(frame), Path(out), opts or Options())
 
 
 def main(argv: list[str] | None = None) -> int:
     """`reproduce plot <experiment> [--from CSV] [--out DIR] [--reps N]`; returns an exit code."""
     parser = argparse.ArgumentParser(prog="reproduce plot", description=__doc__.split("\n\n")[0])
-    parser.add_argument("experiment", help=f"one of: {', '.join(DRAWERS)}")
+    parser.add_argument("experiment", help=f"one of: {', '.join(drawers())}")
     parser.add_argument("--from", dest="source", default=None,
                         help="results CSV, or a folder holding <experiment>.csv (default results/<experiment>.csv)")
     parser.add_argument("--out", default="paper_figures", help="output folder (default paper_figures)")
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications for Fig. 4 (default 2000)")
     parser.add_argument("--seed", type=int, default=0, help="np.random seed set before every bootstrap (default 0)")
     args = parser.parse_args(argv)
-    if args.experiment not in DRAWERS:
-        print(f"reproduce plot: unknown experiment {args.experiment!r}; valid: {', '.join(DRAWERS)}", file=sys.stderr)
+    if args.experiment not in drawers():
+        print(f"reproduce plot: unknown experiment {args.experiment!r}; valid: {', '.join(drawers())}", file=sys.stderr)
         return 2
     if args.reps < 1:
         print("reproduce plot: --reps must be >= 1", file=sys.stderr)

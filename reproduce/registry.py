@@ -1,13 +1,16 @@
 """Registries of methods, ablations, experiments and profiles, as data.
 
 Methods are reached through lazy 'module:attr' strings, so listing and planning import neither
-torch nor dm_control (design decision 10). Experiments are data in reproduce/experiments.py; they
+torch nor dm_control (design decision 10). A method from outside this project registers itself
+with `register_method` from a module named in $REPRODUCE_PLUGINS (comma-separated) or in the
+`moser_repro.plugins` entry-point group; both are imported when this module is (docs/extending.md). Experiments are data in reproduce/experiments.py; they
 expand into RunSpecs, which the sweep runner (reproduce/sweep.py) hands to each method's trainer.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, field
 
 
 def load(target: str):
@@ -28,11 +31,11 @@ class MethodSpec:
     env_variant: str
     """Camera variant of harness.envs.make_env the method trains on: active, fixed, multiview or fovea."""
     config: str
-    """'module:Class' of the method's config (a moser.config.RunConfig subclass)."""
+    """'module:Class' of the method's config (a harness.config.RunConfig subclass)."""
     presets: str
     """'module:NAME' of its presets dict (paper, small, smoke, ...)."""
     agent: str
-    """'module:function' building the agent: (cfg, motor_dim, pixel_shape, capacity, device, rng)."""
+    """'module:function' building the agent from a harness.agent.AgentContext (the contract: harness/agent.py)."""
     description: str
     paper_section: str
 
@@ -84,6 +87,41 @@ METHODS: dict[str, MethodSpec] = {
 }
 
 
+ENV_VARIANTS = ("active", "fixed", "multiview", "fovea")
+PLUGINS_ENV = "REPRODUCE_PLUGINS"
+PLUGIN_GROUP = "moser_repro.plugins"
+
+
+def register_method(spec: MethodSpec, replace: bool = False) -> MethodSpec:
+    """Add `spec` to METHODS (`reproduce train --method NAME`, `reproduce list`, experiments' cells).
+    Refuses a taken name unless `replace`, and an env variant make_env does not have."""
+    if spec.env_variant not in ENV_VARIANTS:
+        raise ValueError(f"method {spec.name!r}: env_variant {spec.env_variant!r} is not one of {', '.join(ENV_VARIANTS)}")
+    for field_name in ("config", "presets", "agent"):
+        if ":" not in getattr(spec, field_name):
+            raise ValueError(f"method {spec.name!r}: {field_name} must be 'module:attr', got {getattr(spec, field_name)!r}")
+    if spec.name in METHODS and not replace and METHODS[spec.name] != spec:
+        raise ValueError(f"method {spec.name!r} is registered already; pick another name or pass replace=True")
+    METHODS[spec.name] = spec
+    return spec
+
+
+def load_plugins() -> list[str]:
+    """Import the plugin modules of $REPRODUCE_PLUGINS and of the `moser_repro.plugins` entry
+    points (each registers its methods); returns the module names imported."""
+    from importlib import metadata
+
+    names = [n.strip() for n in os.environ.get(PLUGINS_ENV, "").split(",") if n.strip()]
+    names += [ep.value.partition(":")[0] for ep in metadata.entry_points(group=PLUGIN_GROUP)]
+    for name in names:
+        try:
+            importlib.import_module(name)
+        except ImportError as err:
+            raise ImportError(f"plugin module {name!r} ({PLUGINS_ENV} or the {PLUGIN_GROUP} entry points) cannot be "
+                              f"imported: {err}") from None
+    return names
+
+
 class UnknownMethodError(KeyError, ValueError):
     """A method name that is not registered."""
 
@@ -105,10 +143,21 @@ def method_presets(name: str) -> dict:
 
 def method_config(name: str, preset: str = "paper", overrides=None, **top):
     """A validated config for method `name` (moser.config.build_config with its class and presets)."""
-    from harness.config import build_config
+    from harness.config import build_config, check_env_variant
 
     spec = get_method(name)
-    return build_config(load(spec.config), load(spec.presets), preset, overrides, **top)
+    cfg = build_config(load(spec.config), load(spec.presets), preset, overrides, **top)
+    check_env_variant(cfg, spec.env_variant)
+    return cfg
+
+
+def train_method(method: str, cfg, run_dir, quiet: bool = False) -> dict:
+    """Train (or resume) one run of registered method `method` with config `cfg` in `run_dir`
+    (harness.trainer.train with the method's builder and env variant); returns its last evaluation row."""
+    from harness.trainer import train
+
+    spec = get_method(method)
+    return train(cfg, run_dir, quiet=quiet, make_agent=load(spec.agent), env_variant=spec.env_variant)
 
 
 # MOSER's ablations (Fig. 5a, Table 2): `reproduce ablation --remove <name>` applies the override.
@@ -124,7 +173,8 @@ SENSOR_FREQUENCIES: tuple[int, ...] = (2, 4, 6, 8, 10)
 
 PROFILES: dict[str, str] = {
     "smoke": "every part runs end to end on a CPU in about a minute; nothing is expected to learn",
-    "small": "shows learning on a 2-core CPU in about an hour per run",
+    "small": "shows learning; a run takes about 2 hours on one CPU core (measured: MOSER, DreamerV2 and DrQ "
+             "at 100k env steps took 1.7-2.2 h each on an AMX Xeon core beside a second run)",
     "paper": "the paper's settings (appendix Table 3, 1M env steps on DMC): GPU work",
 }
 
@@ -142,7 +192,19 @@ class RunSpec:
     """Label of the ablation or setting (e.g. '-amim', 'k=4'); empty for the method as published."""
     depends: tuple[str, ...] = ()
     """Run directories that must be finished before this run starts (Fig. 7's camera source)."""
+    setting: str = field(default="", compare=False)
+    """The experiment's name for this run where it reuses another's directory: Fig. 5b's k=10 on
+    cheetah is fig3's default run (its config is the same), so the run is trained once and its rows
+    say 'k=10' in fig5b's results. Empty: the variant."""
+
+    @property
+    def shown_variant(self) -> str:
+        """The variant this run stands for in an experiment's results (setting, else variant)."""
+        return self.setting or self.variant
 
     def run_dir(self, root: str = "runs") -> str:
         tag = self.variant or "default"
         return f"{root}/{self.method}/{self.task}/{self.profile}/{tag}/seed{self.seed}"
+
+
+load_plugins()  # last: a plugin imports this module's names

@@ -22,38 +22,14 @@ from reproduce.plots import draw, load_frame
 from reproduce.results import MissingResultsError, ResultsError
 
 FIG1_TITLE = "Fig. 1 (appendix D.1): MINE estimate of I(image; state) per Walker2d viewpoint (reproduce fig1)"
-PAPER = {
-    "fig1": "Fig. 1 / appendix D.1: the mutual information between image and state differs across viewpoints and "
-            "tracks the return of a policy trained from each viewpoint.",
-    "fig3": "Fig. 3: \u201cThe solid curves show the average episodic returns and the shaded region indicates the "
-            "performance range under different runs\u201d (four seeds, four DMC tasks).",
-    "fig4": "Fig. 4: \u201cAggregate metrics on Jaco Arm tasks of MOSER and the baselines with 95% confidence "
-            "intervals\u201d; MOSER leads on mean, median and IQM.",
-    "fig5a": "Fig. 5a: ablation of the viewpoint condition and the three intrinsic rewards; \u201cRemoving any one "
-             "will result in decreased performance\u201d (error bars: std over four seeds).",
-    "fig5b": "Fig. 5b: sensory action every k = 2..10 motor actions; Quadruped Run prefers small k, Cheetah Run and "
-             "Walker Walk do best at k = 10.",
-    "fig6": "Fig. 6: the camera parameters (d, \u03b2, h) MOSER ends with per task (angles in radians); cameras are "
-            "closer on Cheetah, Walker and Reacher than on Quadruped, and elevations are negative.",
-    "fig7": "Fig. 7: DreamerV2 and DrQ on Quadruped Run at 100K/250K/500K with the default camera, MOSER's camera "
-            "and two cameras; MOSER's camera helps both at the intermediate and final stages.",
-    "table1": "Appendix Table 1: final return, mean \u00b1 std over 4 seeds x 10 episodes.",
-    "table2": "Appendix Table 2: final return of the ablations, mean \u00b1 std over 4 seeds.",
-    "alpha": "Appendix Fig. 4: the sensory SAC temperature over training.",
-    "intrinsic": "Appendix E.4: the AMIM, NFP and FRM rewards over training.",
-    "precision": "No counterpart: the paper does not say which arithmetic it trained in. The harness's check that "
-                 "bf16 learns as fp32 does (docs/moser.md, Speed).",
-    "fixed_camera": "No counterpart on Walker Walk: Fig. 7 compares DreamerV2 and DrQ on the default and on MOSER's "
-                    "camera for Quadruped Run only. Table 1's claim that MOSER beats fixed cameras, at the harness's "
-                    "scale (docs/baselines.md).",
-    "camera_variants": "No counterpart: \u00a75.4 reports that MOSER places the camera closer for cheetah, walker and "
-                    "reacher than for quadruped. The harness's check of the release's sensory setup against a distance "
-                    "floor with a per-axis scale, and against r^s centred by a running mean (docs/viewpoints.md).",
-}
-"""The paper's side of each section: what its figure shows (captions quoted where short)."""
-PAPER_NUMBERS = {"fig3": ("table1", ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")),
-                 "fig4": ("table1", ("jaco_arm",)), "fig5a": ("table2", None)}
-"""Sections whose paper side also shows the appendix tables' numbers: (table, tasks or all)."""
+FIG1_PAPER = ("Fig. 1 / appendix D.1: the mutual information between image and state differs across viewpoints and "
+              "tracks the return of a policy trained from each viewpoint.")
+
+
+def paper_caption(name: str) -> str:
+    """The paper's side of a section: its experiment spec's caption (Fig. 1's own pipeline: FIG1_PAPER)."""
+    return FIG1_PAPER if name == "fig1" else (EXPERIMENTS[name].paper if name in EXPERIMENTS else "")
+
 
 CHECK_JS = """<script>
 window.addEventListener('load', function () {
@@ -96,10 +72,11 @@ def md_table_html(text: str) -> str:
 
 
 def _paper_side(name: str, paper_tables: Path) -> str:
-    text = f"<p><b>Paper.</b> {html.escape(PAPER.get(name, ''))}</p>"
-    if name not in PAPER_NUMBERS:
+    text = f"<p><b>Paper.</b> {html.escape(paper_caption(name))}</p>"
+    numbers = EXPERIMENTS[name].paper_numbers if name in EXPERIMENTS else None
+    if numbers is None:
         return text
-    table, tasks = PAPER_NUMBERS[name]
+    table, tasks = numbers
     ref = paper_numbers(table, paper_tables)
     if tasks is not None:
         ref = ref[ref["task"].isin(tasks)]

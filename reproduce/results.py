@@ -91,25 +91,45 @@ def read_run_csv(path: Path, source: str = "eval") -> pd.DataFrame | None:
     return out
 
 
-def gather(experiment: str, runs: list[RunSpec], root: str = "runs") -> tuple[pd.DataFrame, list[str]]:
-    """The tidy frame of `runs` (the columns of results/<experiment>.csv) and the run CSVs skipped."""
+def gather(experiment: str, runs: list[RunSpec], root: str = "runs"
+           ) -> tuple[pd.DataFrame, list[str], dict[tuple, str]]:
+    """The tidy frame of `runs` (the columns of results/<experiment>.csv), the run CSVs skipped
+    (no rows yet) and the unreadable ones: {run key (method, variant, task, seed, profile): why}."""
     source = get_experiment(experiment).source
-    parts, skipped = [], []
+    parts, skipped, unreadable = [], [], {}
     for run in dict.fromkeys(runs):
         path = Path(run.run_dir(root)) / f"{source}.csv"
-        frame = read_run_csv(path, source) if path.exists() else None
+        try:
+            frame = read_run_csv(path, source) if path.exists() else None
+        except ResultsError as err:  # one broken run must not cost the others (or its own old rows)
+            unreadable[(run.method, run.shown_variant, run.task, run.seed, run.profile)] = str(err)
+            continue
         if frame is None:
             skipped.append(str(path))
             continue
-        keys = {"experiment": experiment, "method": run.method, "label": variant_label(run.method, run.variant),
-                "variant": run.variant, "task": run.task, "seed": run.seed, "profile": run.profile}
+        keys = {"experiment": experiment, "method": run.method, "label": variant_label(run.method, run.shown_variant),
+                "variant": run.shown_variant, "task": run.task, "seed": run.seed, "profile": run.profile}
         parts.append(frame.assign(**keys))
     columns = KEY_COLUMNS + VALUE_COLUMNS[source]
     if not parts:
-        return pd.DataFrame(columns=columns), skipped
+        return pd.DataFrame(columns=columns), skipped, unreadable
     tidy = pd.concat(parts, ignore_index=True)[columns]
     tidy["step"] = tidy["step"].astype("int64")
-    return tidy, skipped
+    return tidy, skipped, unreadable
+
+
+def _previous_rows(path: Path, keys: set[tuple], columns: list[str]) -> pd.DataFrame:
+    """The rows of an existing results CSV that belong to the runs `keys` (empty when it cannot be read)."""
+    try:
+        old = pd.read_csv(path, dtype={"variant": str, "label": str})
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
+        return pd.DataFrame(columns=columns)
+    if any(c not in old.columns for c in ("method", "variant", "task", "seed", "profile")):
+        return pd.DataFrame(columns=columns)
+    old["variant"] = old["variant"].fillna("")
+    mine = [(m, v, t, int(s), p) in keys for m, v, t, s, p in
+            zip(old["method"], old["variant"], old["task"], old["seed"], old["profile"])]
+    return old[mine].reindex(columns=columns)
 
 
 class UnwritableError(ResultsError):
@@ -152,11 +172,18 @@ def write_csv_atomic(frame: pd.DataFrame, path: Path) -> None:
 def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results") -> Path:
     """Gather `runs`' CSVs into <out>/<experiment>.csv (atomically) and return its path.
 
-    Runs without a CSV (or with a header only) are skipped and named in one line on stderr.
-    Raises ResultsError (naming the file) for a malformed run CSV.
+    Runs without a CSV (or with a header only) are skipped and named in one line on stderr. A run
+    whose CSV cannot be read is named too, and the rows the previous <experiment>.csv held for it
+    are kept: results never shrink because one file broke.
     """
-    tidy, skipped = gather(experiment, runs, root)
+    tidy, skipped, unreadable = gather(experiment, runs, root)
     path = Path(out) / f"{experiment}.csv"
+    if unreadable:
+        kept = _previous_rows(path, set(unreadable), list(tidy.columns)) if path.exists() else tidy.iloc[:0]
+        tidy = pd.concat([tidy, kept], ignore_index=True) if len(kept) else tidy
+        for why in unreadable.values():
+            print(f"[collect] {experiment}: {why}; its previous rows in {path} are kept ({len(kept)} rows in all "
+                  "for the unreadable runs)", file=sys.stderr)
     write_csv_atomic(tidy, path)
     n_runs = len(tidy.groupby(["method", "variant", "task", "seed", "profile"])) if len(tidy) else 0
     print(f"[collect] {experiment}: {n_runs} run(s), {len(tidy)} rows -> {path}", file=sys.stderr)
@@ -187,7 +214,7 @@ def read_results(path: str | Path, experiment: str) -> pd.DataFrame:
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
         raise ResultsError(f"{path} is not a readable CSV ({str(err).strip()}); {make} rewrites it") from None
     source = get_experiment(experiment).source
-    missing = [c for c in KEY_COLUMNS + ["return"] if c not in frame.columns]
+    missing = [c for c in [*KEY_COLUMNS, "return", *get_experiment(experiment).columns] if c not in frame.columns]
     if missing:
         raise ResultsError(f"{path} lacks the column(s) {missing}; is it a results CSV of {experiment!r} "
                            f"({source} source)? {make} rewrites it")

@@ -51,7 +51,7 @@ def at_least(low: float, kind=int):
 
 def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke") -> None:
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
-    p.add_argument("--profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
+    p.add_argument("--profile", "--preset", dest="profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
     p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
     if methods:
@@ -187,22 +187,27 @@ def collect_results(experiment: str, runs, args) -> None:
     """results/<experiment>.csv from every run that has logged an evaluation, finished, unfinished or
     failed (results never shrink because a run failed: its rows stay, and it is named), then its
     figures and tables (reproduce.plots)."""
-    from reproduce.plots import main as plots_main
-    from reproduce.results import collect
-    from reproduce.sweep import is_done
+    from harness.rundir import RunDir
+    from reproduce.figures.common import PlotError
+    from reproduce.plots import draw, load_frame
+    from reproduce.results import ResultsError, collect
 
-    done = [r for r in runs if is_done(r.run_dir(args.runs))]
-    taken = [r for r in runs if (Path(r.run_dir(args.runs)) / "eval.csv").exists()]
+    done = [r for r in runs if RunDir(r.run_dir(args.runs)).is_done()]
+    taken = [r for r in runs if (RunDir(r.run_dir(args.runs)) / RunDir.EVAL).exists()]
     path = collect(experiment, taken, root=args.runs, out=args.results)
     print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
-    failed = [r.run_dir(args.runs) for r in taken if r not in done and (Path(r.run_dir(args.runs)) / "FAILED").exists()]
+    failed = [r.run_dir(args.runs) for r in taken if r not in done and RunDir(r.run_dir(args.runs)).failure() is not None]
     partial = [r.run_dir(args.runs) for r in taken if r not in done and r.run_dir(args.runs) not in failed]
     if partial:  # their last evaluation is where they stand, not the budget's final return
         print(f"[sweep] unfinished, collected up to their last evaluation: {', '.join(map(str, partial))}")
     if failed:
         print(f"[sweep] failed, their rows kept up to their last evaluation: {', '.join(map(str, failed))}")
     if taken:
-        plots_main([experiment, "--from", str(path), "--out", str(args.figures)])
+        try:
+            for figure in draw(experiment, load_frame(experiment, path), args.figures):
+                print(f"wrote {figure}")
+        except (ResultsError, PlotError) as err:  # the CSV is written; only its figure could not be drawn
+            print(f"reproduce plot: error: {err}", file=sys.stderr)
 
 
 def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
@@ -307,7 +312,7 @@ def fig1_main(argv: list[str] | None = None) -> int:
     if not any(a.split("=")[0] in SWEEP_FLAGS for a in argv):
         return fig1.main(argv)
     p = argparse.ArgumentParser(prog="reproduce fig1", add_help=False, allow_abbrev=False)  # --threads is fig1's
-    p.add_argument("--profile", default="smoke", choices=fig1.PROFILE_NAMES)
+    p.add_argument("--profile", "--preset", dest="profile", default="smoke", choices=fig1.PROFILE_NAMES)
     p.add_argument("--seeds", type=int, default=None)
     p.add_argument("--viewpoints", default=None)
     p.add_argument("--out", default="results")

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import submitit
 
-from reproduce.sweep import BUSY, Job, Progress, SweepReport, dependency_verdict, execute, is_done, lock_held, log_path
+from harness.rundir import RunDir
+from reproduce.sweep import BUSY, Job, Progress, SweepReport, dependency_verdict, execute, job_dir
 
 
 class RunTask(submitit.helpers.Checkpointable):
@@ -45,7 +46,7 @@ class RunTask(submitit.helpers.Checkpointable):
         if code == BUSY:
             raise RuntimeError(f"{self.job.run_dir} is being trained by another process; this task left it alone")
         if code != 0:
-            raise RuntimeError(f"{self.job.run_dir} failed: {(Path(self.job.run_dir) / 'FAILED').read_text().strip()}")
+            raise RuntimeError(f"{self.job.run_dir} failed: {job_dir(self.job).failure()}")
         return code
 
     def checkpoint(self) -> submitit.helpers.DelayedSubmission:
@@ -123,7 +124,7 @@ def _watch(wave: dict[str, tuple[Job, str]], bar: Progress, poll_s: float) -> No
     while True:
         queue = queued_ids()
         for rd, (job, job_id) in wave.items():
-            gone = job_id not in queue and not lock_held(rd)
+            gone = job_id not in queue and not job_dir(job).lock_held()
             absent[rd] = absent.get(rd, 0) + 1 if gone else 0
         if all(n >= 2 for n in absent.values()):  # two polls: squeue can lag a requeue
             return
@@ -141,7 +142,7 @@ def run_slurm(jobs: list[Job], folder: str | Path, opts: SlurmOptions, name: str
     report = SweepReport()
     todo = []
     for job in jobs:
-        if is_done(job.run_dir, job.done_file):
+        if job_dir(job).is_done():
             report.done.append(job.run_dir)
         else:
             todo.append(job)
@@ -187,15 +188,15 @@ def run_slurm(jobs: list[Job], folder: str | Path, opts: SlurmOptions, name: str
             _watch(wave, bar, opts.poll_s)
             todo = waiting
             for rd, (job, job_id) in wave.items():
-                if is_done(rd, job.done_file):
+                if job_dir(job).is_done():
                     report.done.append(rd)
                 elif attempts[rd] <= retries:
-                    bar.write(f"[sweep] {job.name} (job {job_id}) did not finish (log: {log_path(rd)}); resubmitting once")
+                    bar.write(f"[sweep] {job.name} (job {job_id}) did not finish (log: {job_dir(job).log()}); resubmitting once")
                     todo.append(job)
                 else:
                     failed.add(rd)
-                    report.failed.append((rd, log_path(rd)))
-                    bar.write(f"[sweep] {job.name} (job {job_id}) FAILED; log: {log_path(rd)}")
+                    report.failed.append((rd, job_dir(job).log()))
+                    bar.write(f"[sweep] {job.name} (job {job_id}) FAILED; log: {job_dir(job).log()}")
     finally:
         bar.close()
     return report

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from harness.runlock import LOCK, run_lock
-from reproduce.registry import RunSpec, load, method_config
+from harness.rundir import LOCK, RunDir, RunState
+from reproduce.registry import RunSpec, load, method_config, train_method
 
 BUSY = 75  # worker exit code (EX_TEMPFAIL): another process holds the run's lock
 DEFAULT_ROOT = "runs"  # RunSpec.run_dir()'s default root, used in RunSpec.depends and camera.from_run
@@ -77,7 +77,7 @@ def trained_env_steps(cfg) -> int:
 
 
 def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
-    """The job of one RunSpec: reproduce.train.run_method on its method's config, in run.run_dir(root)."""
+    """The job of one RunSpec: reproduce.registry.train_method on its method's config, in run.run_dir(root)."""
     source = "camera.from_run="
     overrides = tuple(source + _reroot(o[len(source):], root) if o.startswith(source) else o for o in run.overrides)
     # camera.from_run is resolved when the run starts (its source may not be finished yet); the
@@ -94,11 +94,9 @@ def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
 def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[str, ...], run_dir: str,
               threads: int = 0) -> None:
     """Worker target of a RunSpec job: build the method's config and train (or resume) the run."""
-    from reproduce.train import run_method
-
     extra = [f"threads={threads}"] if threads else []  # a resumable change (moser.config.RESUMABLE_CHANGES)
     cfg = method_config(method, profile, [*overrides, *extra], task=task, seed=seed)
-    run_method(method, cfg, run_dir)
+    train_method(method, cfg, run_dir)
 
 
 def fig1_jobs(profile: str, seeds: int, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
@@ -147,112 +145,35 @@ def fig1_run(profile: str, viewpoint: str, seed: int, out: str, threads: int = 0
 
 
 # ----------------------------------------------------------------------------- state on disk
-@dataclass
-class RunState:
-    """What a run directory says about its job."""
-
-    status: str
-    """'done', 'running' (its lock is held), 'failed' (FAILED file), 'stopped' (has progress, not
-    running: killed, timed out or not resumed yet) or 'not started'."""
-    step: int = 0
-    budget: int = 0
-    log: str | None = None
-    reason: str = ""
-
-
-def last_step(run_dir: str | Path) -> int:
-    """The env step of the last complete row of <run_dir>/train.csv (0 when there is none)."""
-    path = Path(run_dir) / "train.csv"
-    try:
-        with open(path, "rb") as fh:
-            header = fh.readline().decode().strip().split(",")
-            fh.seek(0, os.SEEK_END)
-            fh.seek(max(0, fh.tell() - 65536))  # a row is far shorter than 64 KiB
-            lines = fh.read().decode(errors="replace").splitlines()
-    except OSError:
-        return 0
-    col = header.index("step") if "step" in header else 0
-    for line in reversed(lines[1:] if len(lines) > 1 else []):
-        fields = line.split(",")
-        if len(fields) == len(header):
-            try:
-                return int(float(fields[col]))
-            except ValueError:
-                continue
-    return 0
-
-
-def log_path(run_dir: str | Path) -> str | None:
-    """The newest log beside a run: log.txt (local pool) or slurm-<job>.out (SLURM)."""
-    d = Path(run_dir)
-    logs = [p for p in [d / "log.txt", *d.glob("slurm-*.out")] if p.exists()]
-    return str(max(logs, key=lambda p: p.stat().st_mtime)) if logs else None
-
-
 def _budget(job: Job) -> int:
-    import json
-
     try:  # the saved config wins: total_env_steps may be raised on resume
-        return trained_env_steps(json.loads((Path(job.run_dir) / "config.json").read_text())) or job.budget
-    except (OSError, ValueError, AttributeError):
+        return trained_env_steps(RunDir(job.run_dir).saved_config() or {}) or job.budget
+    except (OSError, ValueError, AttributeError, RuntimeError):
         return job.budget
 
 
-def is_done(run_dir: str | Path, done_file: str = "DONE") -> bool:
-    return (Path(run_dir) / done_file).exists()
-
-
-def lock_held(run_dir: str | Path) -> bool:
-    """Whether another process holds the run's sweep lock (it is training now)."""
-    import fcntl
-
-    path = Path(run_dir) / LOCK
-    if not path.exists():
-        return False
-    with open(path, "a") as fh:
-        try:
-            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            return True
-        fcntl.flock(fh, fcntl.LOCK_UN)
-    return False
+def job_dir(job: Job) -> RunDir:
+    """The job's run directory, with its done marker."""
+    return RunDir(job.run_dir, job.done_file)
 
 
 def run_state(job: Job) -> RunState:
-    """The job's state from its run directory only (no scheduler is asked)."""
-    d = Path(job.run_dir)
-    budget = _budget(job)
-    if not d.exists():
-        return RunState("not started", 0, budget)
-    step, log = last_step(d), log_path(d)
-    if is_done(d, job.done_file):
-        evals = d / "eval.csv"
-        if job.budget and len(evals.read_text().splitlines() if evals.exists() else []) < 2:  # no evaluation row
-            return RunState("failed", step, budget, log, f"{job.done_file} is there but {evals} is missing or empty; "
-                            "restore it from a backup or remove the run directory to train it again")
-        return RunState("done", max(step, budget) if job.budget else 0, budget, log)
-    if lock_held(d):
-        return RunState("running", step, budget, log)
-    if (d / "FAILED").exists():
-        lines = (d / "FAILED").read_text().strip().splitlines()
-        return RunState("failed", step, budget, log, lines[-1] if lines else "")
-    started = step > 0 or any((d / n).exists() for n in ("checkpoint.pt", "checkpoint.prev.pt", "train.csv"))
-    return RunState("stopped" if started else "not started", step, budget, log)
+    """The job's state from its run directory only (no scheduler is asked): RunDir.state."""
+    return job_dir(job).state(_budget(job), counts_evaluations=bool(job.budget))
 
 
 # ----------------------------------------------------------------------------- one job
 def execute(job: Job, threads: int = 0, wait_s: float = 0.0) -> int:
     """Run one job in this process: 0 when its run is finished, BUSY when another process trains
     it, 1 when it failed (FAILED in the run directory says why; the traceback goes to stdout)."""
-    rd = Path(job.run_dir)
-    rd.mkdir(parents=True, exist_ok=True)
-    with run_lock(rd, wait_s) as locked:
+    rd = job_dir(job).create()
+    with rd.lock(wait_s) as locked:  # the trainer takes it too (re-entrant in this process)
         if not locked:
             print(f"[sweep] {job.name}: another process holds {rd / LOCK}; not started", flush=True)
             return BUSY
-        if is_done(rd, job.done_file):
+        if rd.is_done():
             return 0
-        (rd / "FAILED").unlink(missing_ok=True)  # from an earlier attempt; this one decides anew
+        rd.clear_failed()  # from an earlier attempt; this one decides anew
         print(f"[sweep] {time.strftime('%Y-%m-%d %H:%M:%S')} start {job.name} (pid {os.getpid()}, "
               f"threads {threads or 'default'})", flush=True)
         try:
@@ -260,11 +181,11 @@ def execute(job: Job, threads: int = 0, wait_s: float = 0.0) -> int:
         except Exception as err:  # noqa: BLE001 - any error fails this run only; SystemExit (SLURM requeue) passes
             traceback.print_exc()
             sys.stdout.flush()
-            if not (rd / "FAILED").exists():
-                (rd / "FAILED").write_text(f"{type(err).__name__}: {err}\n")
+            if rd.failure() is None:
+                rd.mark_failed(f"{type(err).__name__}: {err}")
             return 1
-        if not is_done(rd, job.done_file):
-            (rd / "FAILED").write_text(f"the job returned but {rd / job.done_file} is missing\n")
+        if not rd.is_done():
+            rd.mark_failed(f"the job returned but {rd / job.done_file} is missing")
             return 1
     print(f"[sweep] {time.strftime('%Y-%m-%d %H:%M:%S')} finished {job.name}", flush=True)
     return 0
@@ -289,7 +210,7 @@ def _worker_main(job: Job, threads: int) -> None:
             os.environ[var] = str(threads)
     rd = Path(job.run_dir)
     rd.mkdir(parents=True, exist_ok=True)
-    fd = os.open(rd / "log.txt", os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    fd = os.open(rd / RunDir.LOG, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     os.dup2(fd, 1)
     os.dup2(fd, 2)  # C-level output (EGL, torch) lands there too
     os.close(fd)
@@ -341,8 +262,8 @@ class Progress:
         if not force and time.time() - self._last < self.every_s:
             return
         self._last = time.time()
-        done = sum(is_done(j.run_dir, j.done_file) for j in self.jobs)
-        steps = sum(j.budget if is_done(j.run_dir, j.done_file) else min(last_step(j.run_dir), j.budget)
+        done = sum(job_dir(j).is_done() for j in self.jobs)
+        steps = sum(j.budget if job_dir(j).is_done() else min(job_dir(j).last_step(), j.budget)
                     for j in self.jobs if j.budget)
         self.bar.set_description(f"runs {done}/{len(self.jobs)} done", refresh=False)
         self.bar.update(steps - self.bar.n)  # respects mininterval
@@ -359,7 +280,7 @@ class Progress:
 def dependency_verdict(job: Job, by_dir: dict[str, Job], failed: set[str], pending: set[str]) -> str | None:
     """None when the job may start, 'wait' while a dependency is still to run, else why it is skipped."""
     for dep in job.depends:
-        if is_done(dep, by_dir[dep].done_file if dep in by_dir else "DONE"):
+        if RunDir(dep, by_dir[dep].done_file if dep in by_dir else RunDir.DONE).is_done():
             continue
         if dep in failed:
             return f"its dependency {dep} did not finish in this sweep (failed, skipped or busy elsewhere)"
@@ -382,7 +303,7 @@ def run_local(jobs: list[Job], workers: int = 1, threads: int = 0, retries: int 
     report = SweepReport()
     todo: list[Job] = []
     for job in jobs:
-        if is_done(job.run_dir, job.done_file):
+        if job_dir(job).is_done():
             report.done.append(job.run_dir)
         else:
             todo.append(job)
@@ -409,7 +330,7 @@ def run_local(jobs: list[Job], workers: int = 1, threads: int = 0, retries: int 
                 proc = ctx.Process(target=_worker_main, args=(job, threads), name=f"sweep:{job.name}")
                 proc.start()
                 running[job.run_dir] = (proc, job)
-                bar.write(f"[sweep] started {job.name} (log: {Path(job.run_dir) / 'log.txt'})")
+                bar.write(f"[sweep] started {job.name} (log: {job_dir(job) / RunDir.LOG})")
             if not running and todo:  # every job left waits on another one left: a dependency cycle
                 for job in todo:
                     report.skipped.append((job.run_dir, "its dependencies wait on each other"))
@@ -421,7 +342,7 @@ def run_local(jobs: list[Job], workers: int = 1, threads: int = 0, retries: int 
                     continue
                 proc.join()
                 del running[rd]
-                if proc.exitcode == 0 and is_done(rd, job.done_file):
+                if proc.exitcode == 0 and job_dir(job).is_done():
                     report.done.append(rd)
                     bar.write(f"[sweep] done {job.name}")
                 elif proc.exitcode == BUSY:
@@ -429,15 +350,15 @@ def run_local(jobs: list[Job], workers: int = 1, threads: int = 0, retries: int 
                     report.busy.append(rd)
                     bar.write(f"[sweep] {job.name} is being trained by another process; left to it")
                 else:
-                    if not (Path(rd) / "FAILED").exists():  # a crash (signal, OOM kill) writes nothing itself
-                        (Path(rd) / "FAILED").write_text(f"worker exited with code {proc.exitcode}\n")
+                    if job_dir(job).failure() is None:  # a crash (signal, OOM kill) writes nothing itself
+                        job_dir(job).mark_failed(f"worker exited with code {proc.exitcode}")
                     if attempts[rd] <= retries:
-                        bar.write(f"[sweep] {job.name} failed (exit {proc.exitcode}, log: {log_path(rd)}); retrying once")
+                        bar.write(f"[sweep] {job.name} failed (exit {proc.exitcode}, log: {job_dir(job).log()}); retrying once")
                         todo.insert(0, job)
                     else:
                         failed.add(rd)
-                        report.failed.append((rd, log_path(rd)))
-                        bar.write(f"[sweep] {job.name} FAILED (exit {proc.exitcode}); log: {log_path(rd)}")
+                        report.failed.append((rd, job_dir(job).log()))
+                        bar.write(f"[sweep] {job.name} FAILED (exit {proc.exitcode}); log: {job_dir(job).log()}")
             bar.update()
     finally:
         for proc, _ in running.values():  # an interrupted sweep (Ctrl-C, an error) stops its workers

@@ -102,24 +102,24 @@ def read_config(run_dir: str | Path):
 
 def load_run(run_dir: str | Path) -> RunData:
     """Config, world-model weights and the evaluation states of a MOSER run directory."""
-    import torch
+    from harness.checkpoint import CheckpointError, load_agent_state
+    from harness.rundir import RunDir
 
     run_dir = Path(run_dir)
     cfg = read_config(run_dir)
-    ckpt = run_dir / "checkpoint.pt"
-    if not ckpt.exists():
-        raise ViewmapError(f"{run_dir} has no checkpoint.pt: the run has not reached its first checkpoint (written "
-                           "after the step-0 evaluation); rerun its `reproduce train` command to resume it")
-    states_path = run_dir / "eval_states.npz"
+    states_path = run_dir / RunDir.EVAL_STATES
+    try:
+        agent, counters = load_agent_state(run_dir)
+    except CheckpointError as err:
+        raise ViewmapError(str(err)) from None
     if not states_path.exists():
         raise ViewmapError(
             f"{run_dir} has no eval_states.npz. The trainer writes it at each evaluation (runs trained before it "
             "existed lack it): continue training with the run's `reproduce train` command (for a finished run, "
             "raise total_env_steps, e.g. `total_env_steps=<more>`), so that its next evaluation writes it")
-    state = torch.load(ckpt, map_location="cpu", weights_only=False)
-    agent = state.get("agent", {}) if isinstance(state, dict) else {}
     if "wm" not in agent:
-        raise ViewmapError(f"{ckpt} holds no world model (state['agent']['wm']); is it a MOSER checkpoint?")
+        raise ViewmapError(f"{run_dir / RunDir.CHECKPOINT} holds no world model (state['agent']['wm']); is it a MOSER "
+                           "checkpoint?")
     with np.load(states_path, allow_pickle=False) as npz:
         missing = [k for k in ("state", "action", "camera_pose", "step") if k not in npz.files]
         if missing:
@@ -130,7 +130,6 @@ def load_run(run_dir: str | Path) -> RunData:
             or camera_pose.shape != (len(actions), 3)):
         raise ViewmapError(f"{states_path}: expected state (T+1, nq+nv), action (T, A), camera_pose (T, 3); got "
                            f"{states.shape}, {actions.shape}, {camera_pose.shape}")
-    counters = state.get("counters", {}) if isinstance(state, dict) else {}
     seed = eval_episode_seed(run_dir, cfg, step, counters.get("evals"))
     sensory = agent.get("sensory") or {}
     return RunData(run_dir, run_name(run_dir), cfg, agent["wm"], states, actions, camera_pose, step, seed,
@@ -145,7 +144,7 @@ def eval_episode_seed(run_dir: Path, cfg, step: int, evals: int | None) -> int |
     also draws model-level settings (reacher's target position, Jaco's target rotation).
     """
     from harness.rundir import read_csv
-    from harness.trainer import _episode_seed
+    from harness.trainer import episode_seed
 
     index = None
     path = run_dir / "eval.csv"
@@ -155,7 +154,7 @@ def eval_episode_seed(run_dir: Path, cfg, step: int, evals: int | None) -> int |
             index = steps.index(step)
     if index is None and evals:
         index = int(evals) - 1
-    return None if index is None else _episode_seed(cfg.seed, index * cfg.eval_episodes, evaluation=True)
+    return None if index is None else episode_seed(cfg.seed, index * cfg.eval_episodes, evaluation=True)
 
 
 def load_world_model(run: RunData, device: str = "cpu"):

@@ -66,6 +66,7 @@ INIT = "tests/test_baselines_drq.py::test_drq_linear_layers_start_orthogonal_wit
 FV = "tests/test_envs_fovea.py"
 CL = "tests/test_claims.py"
 SM = "tests/test_seams.py"
+BI = "tests/test_bad_input.py"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_per_part_critic_heads"
 
 MUTANTS: list[M] = [
@@ -129,7 +130,7 @@ MUTANTS: list[M] = [
     M("sensory_replay_not_restored", "moser/sensory_sac.py", '        self.replay.load_state_dict(state["replay"])', "        pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume leaves the sensory replay empty"),
     M("wm_optimiser_not_restored", "moser/agent.py", 'self.wm.optimizer.load_state_dict(state["wm_opt"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume starts the world model's Adam afresh"),
     M("torch_rng_not_restored", "harness/trainer.py", 'torch.set_rng_state(state["torch_rng"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume does not restore the torch RNG"),
-    M("resume_from_scratch", "harness/trainer.py", 'if p.exists()]', 'if False]', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
+    M("resume_from_scratch", "harness/checkpoint.py", 'if p.exists()]', 'if False]', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
     # --- DrQ and SUGARL (baselines/drq.py, baselines/sugarl.py, sac.py)
     M("drq_shift_range_short", "baselines/drq.py", "oy = torch.randint(0, 2 * pad + 1,", "oy = torch.randint(0, 2 * pad,", DQ, "vertical shifts never reach +pad"),
     M("drq_k_not_averaged", "harness/sac.py", "return torch.stack(targets).mean(0)", "return targets[0]", DQ, "soft target from the first of the K views only"),
@@ -165,8 +166,17 @@ MUTANTS: list[M] = [
     M("sugarl_scale_ignored", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] + r_sm', INV, "the per-task scale is not applied where the reward enters SAC"),
     M("fig4_iqm_is_mean", "reproduce/figures/aggregates.py", "metrics.aggregate_iqm(x)", "metrics.aggregate_mean(x)", SM, "Fig. 4's IQM is the mean"),
     M("tidy_seed_is_index", "reproduce/results.py", '"seed": run.seed,', '"seed": len(parts),', SM, "the tidy CSV labels runs by their order, not their seed"),
-    M("execute_no_done_check", "reproduce/sweep.py", "        if is_done(rd, job.done_file):\n            return 0\n", "", SM, "execute (the SLURM path) retrains a finished run"),
-    M("pool_no_done_check", "reproduce/sweep.py", "        if is_done(job.run_dir, job.done_file):\n            report.done.append(job.run_dir)\n        else:\n            todo.append(job)", "        todo.append(job)", SM, "the local pool starts workers for finished runs"),
+    M("execute_no_done_check", "reproduce/sweep.py", "        if rd.is_done():\n            return 0\n", "", SM, "execute (the SLURM path) retrains a finished run"),
+    # --- the run directory, the agent contract, bad input (harness/rundir.py, agent.py, config.py; reproduce/results.py)
+    M("trainer_takes_no_lock", "harness/trainer.py", "        if not self._lock.enter_context(self.rundir.lock()):", "        if False:", f"{TR}::test_a_run_directory_in_use_is_refused", "the trainer trains a directory another process holds"),
+    M("lock_not_reentrant", "harness/rundir.py", "        if _HELD.get(key):", "        if False:", f"{TR}::test_a_run_directory_in_use_is_refused tests/test_sweep.py::test_a_run_trained_elsewhere_is_left_alone", "a sweep worker deadlocks on its own lock (the trainer re-takes it)"),
+    M("contract_unchecked", "harness/agent.py", "    missing = [m for m in CONTRACT_METHODS if not callable(getattr(agent, m, None))]", "    missing = []", "tests/test_extending.py::test_an_agent_missing_part_of_the_contract_is_refused_by_name", "an agent lacking part of the contract is trained"),
+    M("mjcf_range_unchecked", "harness/config.py", "        if not 0 <= cam.mjcf < len(names):", "        if cam.mjcf < 0:", BI, "camera.mjcf=99 passes the config and fails at start"),
+    M("field_type_unchecked", "harness/config.py", "    if hint is int:\n        return isinstance(value, int) and not isinstance(value, bool)", "    if hint is int:\n        return True", BI, "sensor_every=abc passes the config"),
+    M("unreadable_rows_dropped", "reproduce/results.py", "        tidy = pd.concat([tidy, kept], ignore_index=True) if len(kept) else tidy", "        pass", "tests/test_sweep.py::test_a_failed_run_keeps_its_rows_in_the_results", "a corrupt eval.csv drops the run's previous rows"),
+    M("variant_retrains_default", "reproduce/experiments.py", "same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra)", "same_as_default = False", "tests/test_registry.py::test_no_two_planned_runs_of_the_paper_share_a_resolved_config", "Fig. 5b trains each task's own k a second time"),
+    M("reused_run_loses_its_setting", "reproduce/results.py", '"variant": run.shown_variant,', '"variant": run.variant,', "tests/test_registry.py::test_a_reused_run_shows_its_setting_in_the_results", "fig5b's k=10 rows (fig3's run) are collected as the default"),
+    M("pool_no_done_check", "reproduce/sweep.py", "        if job_dir(job).is_done():\n            report.done.append(job.run_dir)\n        else:\n            todo.append(job)", "        todo.append(job)", SM, "the local pool starts workers for finished runs"),
     M("dreamer_default_condition", "moser/config.py", 'field(default_factory=lambda: ModelConfig(condition="none"))', "field(default_factory=ModelConfig)", SM, "DreamerConfig's default decoder sees a^s"),
     M("without_view_keeps_condition", "baselines/dreamer.py", 'out["model"] = {**out.get("model", {}), "condition": "none"}', 'out["model"] = {**out.get("model", {})}', SM, "the fixed-view presets leave the condition to the default"),
     M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),

@@ -11,7 +11,7 @@ import json
 import numpy as np
 
 from harness.envs import make_env
-from harness.trainer import _episode_seed
+from harness.trainer import episode_seed
 
 
 def main() -> None:
@@ -25,7 +25,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     returns = []
     for i in range(args.episodes):
-        env.reset(seed=_episode_seed(args.seed, i, evaluation=True))
+        env.reset(seed=episode_seed(args.seed, i, evaluation=True))
         total, done = 0.0, False
         while not done:
             action = np.concatenate([rng.uniform(-1, 1, env.motor_dim), np.zeros(3)]).astype(np.float32)

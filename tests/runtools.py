@@ -60,3 +60,23 @@ def check_kill_and_resume(args: list[str], run: Path, reference: Path, checkpoin
         assert rows(run / name) == rows(reference / name), name
     again = run_train(*args, "--run-dir", str(run))  # a finished run does nothing
     assert "[done]" in again.stdout and rows(run / "eval.csv") == rows(reference / "eval.csv")
+
+
+class lock_held_elsewhere:
+    """Hold a run directory's lock from another process for the `with` block, as a sweep worker
+    or a second `reproduce train` would (this process's own holds are re-entrant, so a test must
+    not take the lock itself to play "another process")."""
+
+    def __init__(self, run_dir: Path):
+        self.run_dir = Path(run_dir)
+
+    def __enter__(self) -> Path:
+        code = ("import sys; from harness.rundir import RunDir\n"
+                f"with RunDir({str(self.run_dir)!r}).lock() as held:\n"
+                "    print('held' if held else 'busy', flush=True); sys.stdin.readline()\n")
+        self.proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline().strip() == "held"
+        return self.run_dir
+
+    def __exit__(self, *exc) -> None:
+        self.proc.communicate("\n", timeout=30)

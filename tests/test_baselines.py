@@ -13,6 +13,7 @@ from harness.config import ConfigError
 from reproduce.registry import METHODS, method_config
 from reproduce.train import main as train_main
 from runtools import check_kill_and_resume, rows, run_train
+from harness.agent import AgentContext
 
 POSE = (2.5, 80.0, -30.0)  # a legal walker pose that is not the start pose
 DREAMER = ["--method", "dreamerv2", "--task", "walker_walk", "--preset", "smoke", "--seed", "1",
@@ -70,7 +71,7 @@ def test_multiview_world_model_reads_and_writes_six_channels():
     from baselines.dreamer import build_dreamer
 
     cfg = method_config("mb_multiview", "smoke")
-    agent = build_dreamer(cfg, 6, (6, 64, 64), 20, torch.device("cpu"), np.random.default_rng(0))
+    agent = build_dreamer(AgentContext(cfg, 6, (6, 64, 64), 20, torch.device("cpu"), np.random.default_rng(0)))
     assert agent.sensory is None
     assert agent.wm.encoder.convs[0].in_channels == 6
     feat = torch.zeros(2, agent.wm.rssm.feat_size)

@@ -15,6 +15,7 @@ from harness.config import SacConfig
 from harness.sac import SAC
 from reproduce.registry import method_config
 from runtools import check_kill_and_resume, rows, run_train
+from harness.agent import AgentContext
 
 DRQ = ["--method", "drq", "--task", "walker_walk", "--preset", "smoke", "--seed", "2"]
 
@@ -145,7 +146,7 @@ def test_sugarl_agents_are_built_with_split_heads(method, sensor_dim):
 
     cfg = method_config(method, "smoke")
     shape = (3, cfg.fovea.obs_size, cfg.fovea.obs_size) if method == "sugarl" else (3, 64, 64)
-    agent = build_sugarl(cfg, 6, shape, 50, torch.device("cpu"), np.random.default_rng(0))
+    agent = build_sugarl(AgentContext(cfg, 6, shape, 50, torch.device("cpu"), np.random.default_rng(0)))
     assert agent.sac.action_split == (6, sensor_dim) and len(agent.sac.q1.parts) == 2
     assert agent.encoder.out_dim == cfg.feature_dim + (5 if method == "sugarl_camera" else 0)  # c and the phase
 
@@ -194,7 +195,7 @@ def test_sugarl_inverse_loss_ignores_episode_start_rows():
     from baselines.sugarl import build_sugarl
 
     cfg = method_config("sugarl_camera", "smoke")
-    agent = build_sugarl(cfg, 2, (3, 64, 64), 50, torch.device("cpu"), np.random.default_rng(0))
+    agent = build_sugarl(AgentContext(cfg, 2, (3, 64, 64), 50, torch.device("cpu"), np.random.default_rng(0)))
     seen = {}
     real_update = agent.sac.update
     agent.sac.update = lambda batch, o, n: seen.setdefault("batch", batch) and real_update(batch, o, n)
@@ -221,5 +222,5 @@ def test_joint_methods_need_their_joint_action():
     with pytest.raises(ValueError, match="mf_joint"):
         from baselines.drq import build_drq
 
-        build_drq(cfg, 6, (3, 64, 64), 10, torch.device("cpu"), np.random.default_rng(0))
+        build_drq(AgentContext(cfg, 6, (3, 64, 64), 10, torch.device("cpu"), np.random.default_rng(0)))
     assert method_config("sugarl", "smoke", task="cheetah_run").joint

@@ -10,7 +10,7 @@ import pytest
 from harness.envs.camera import SensoryCamera, camera_basis, camera_position
 from harness.envs.tasks import PAPER_BOUNDS, TASKS, UnknownTaskError, floor_bounds, format_task_table, get_task
 
-ALL = ["cheetah_run", "walker_walk", "reacher_easy", "quadruped_run", "jaco_reach_top_left",
+ALL = ["cheetah_run", "walker_walk", "quadruped_run", "reacher_easy", "jaco_reach_top_left",
        "jaco_reach_top_right", "jaco_reach_bottom_left", "jaco_reach_bottom_right"]
 
 

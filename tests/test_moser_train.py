@@ -125,12 +125,12 @@ def test_changed_config_is_refused(reference_run: Path, capsys):
 
 def test_a_run_directory_in_use_is_refused(tmp_path: Path, capsys):
     from reproduce.registry import RunSpec
-    from reproduce.sweep import run_lock, run_state, train_job
+    from reproduce.sweep import run_state, train_job
+    from runtools import lock_held_elsewhere
 
     run = tmp_path / "busy"
     run.mkdir()
-    with run_lock(run) as locked:  # as a sweep worker (or another `reproduce train`) holds it
-        assert locked
+    with lock_held_elsewhere(run):  # as a sweep worker (or another `reproduce train`) holds it
         assert train_main([*SMOKE, "--run-dir", str(run)]) == 3
         assert "another process is training" in capsys.readouterr().err
         assert not (run / "config.json").exists()  # nothing was written

@@ -90,7 +90,7 @@ def test_malformed_run_csv_names_the_file(tmp_path, text, words):
 
 # ----- every experiment drawn, without torch ----------------------------------------------------
 def test_every_experiment_has_a_drawer():
-    assert set(plots.DRAWERS) == set(EXPERIMENTS)
+    assert set(plots.drawers()) == set(EXPERIMENTS)
 
 
 def test_plot_every_experiment_from_csv_alone(tmp_path):
@@ -99,7 +99,7 @@ def test_plot_every_experiment_from_csv_alone(tmp_path):
     args = ["--from", str(RESULTS), "--out", str(tmp_path), "--reps", "50"]
     code = (f"import sys, reproduce.cli\n"
             f"from reproduce import plots\n"
-            f"for name in {sorted(plots.DRAWERS)!r}:\n"
+            f"for name in {sorted(plots.drawers())!r}:\n"
             f"    assert plots.main([name, *{args!r}]) == 0, name\n"
             f"bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]\n"
             f"assert not bad, bad\n")

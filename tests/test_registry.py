@@ -1,8 +1,10 @@
 """Registries and the `reproduce` command line (no training)."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -66,3 +68,41 @@ def test_entry_point_sets_passive_openmp_waiting_unless_set(given, expected):
     code = "import reproduce.cli, os, sys; print(os.environ['OMP_WAIT_POLICY'], 'torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
     assert out.split() == [expected, "False"]  # set before torch could have read it
+
+
+def test_no_two_planned_runs_of_the_paper_share_a_resolved_config():
+    """Every experiment at every profile, planned together: distinct run directories must train
+    distinct configs (Fig. 5b's k equal to a task's own k is fig3's default run, not a second one).
+    camera.from_run stays part of the key: the camera it names is only known once its source ends."""
+    from harness.config import resolved_dict
+    from reproduce.experiments import EXPERIMENTS, plan
+    from reproduce.registry import method_config
+
+    for profile in ("smoke", "small", "paper"):
+        runs = {r.run_dir(): r for name in EXPERIMENTS for r in plan(name, profile)}
+        seen: dict[str, str] = {}
+        for run_dir, run in runs.items():
+            source = [o for o in run.overrides if o.startswith("camera.from_run=")]
+            planned = [o for o in run.overrides if o not in source]
+            cfg = resolved_dict(method_config(run.method, profile, planned, task=run.task, seed=run.seed))
+            key = json.dumps([run.method, cfg, source], sort_keys=True)
+            assert key not in seen, f"{profile}: {run_dir} and {seen[key]} train the same config"
+            seen[key] = run_dir
+    fig5b = {r.setting: r for r in plan("fig5b", "smoke") if r.task == "cheetah_run"}
+    assert fig5b["k=10"].run_dir() == "runs/moser/cheetah_run/smoke/default/seed0"  # cheetah's own k is 10
+    assert "k=10" not in {r.variant for r in plan("fig5b", "smoke") if r.task == "cheetah_run"}
+
+
+def test_a_reused_run_shows_its_setting_in_the_results(tmp_path):
+    import pandas as pd
+
+    from reproduce.experiments import plan
+    from reproduce.results import collect
+
+    runs = [r for r in plan("fig5b", "smoke") if r.task == "cheetah_run" and r.shown_variant in ("k=10", "k=2")]
+    for run in runs:
+        d = Path(run.run_dir(str(tmp_path / "runs")))
+        d.mkdir(parents=True)
+        (d / "eval.csv").write_text("step,return\n0,1\n1000,2\n")
+    tidy = pd.read_csv(collect("fig5b", runs, root=str(tmp_path / "runs"), out=str(tmp_path / "results")))
+    assert sorted(set(tidy["variant"])) == ["k=10", "k=2"] and sorted(set(tidy["label"])) == ["k=10", "k=2"]

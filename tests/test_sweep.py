@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 from reproduce import cli
-from reproduce.sweep import BUSY, Job, run_local, run_lock, run_state
-from runtools import rows, run_train
+from reproduce.sweep import BUSY, Job, run_local, run_state
+from runtools import lock_held_elsewhere, rows, run_train
 
 SWEEP = ["fig3", "--profile", "smoke", "--tasks", "walker_walk", "--methods", "moser", "mf_multiview"]
 RUNS = {m: Path(f"runs/{m}/walker_walk/smoke/default/seed0") for m in ("moser", "mf_multiview")}
@@ -154,8 +154,8 @@ def test_failed_run_is_retried_once_then_reported_and_dependents_skipped(tmp_pat
 def test_a_run_trained_elsewhere_is_left_alone(tmp_path: Path):
     job = _bad_job(tmp_path / "busy")
     Path(job.run_dir).mkdir()
-    with run_lock(Path(job.run_dir)) as held:
-        assert held and run_state(job).status == "running"
+    with lock_held_elsewhere(Path(job.run_dir)):
+        assert run_state(job).status == "running"
         report = run_local([job], progress=False)
     assert report.busy == [job.run_dir] and not report.failed
     assert BUSY == 75 and run_state(job).status == "not started"
@@ -304,6 +304,17 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
     assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 2000), (1, 1000)]
     out = capsys.readouterr().out
     assert "failed, their rows kept" in out and "seed1" in out
+    # Then seed 1's eval.csv is corrupted: the next collection names it and keeps its previous
+    # rows (from the results CSV), and seed 0's new row arrives.
+    d0, d1 = (Path(r.run_dir(str(tmp_path / "runs"))) for r in runs)
+    (d1 / "eval.csv").write_bytes(b"step,return\n0,1\n1000,not-a-number\n")
+    (d0 / "eval.csv").write_text("step,return\n0,1\n1000,2\n2000,3\n3000,4\n")
+    collect_results("fig3", runs, args)
+    tidy = pd.read_csv(tmp_path / "results" / "fig3.csv")
+    assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 3000), (1, 1000)]
+    assert tidy[tidy["seed"] == 1]["return"].tolist() == [1.0, 2.0]  # the rows it had, not the corrupt ones
+    err = capsys.readouterr().err
+    assert f"{d1 / 'eval.csv'}" in err and "previous rows" in err
 
 
 def test_a_sweep_with_an_unwritable_results_folder_stops_before_training(tmp_path: Path, capsys):

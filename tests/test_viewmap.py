@@ -130,7 +130,9 @@ def test_refusals(smoke_run, tmp_path, capsys):
     refused([str(tmp_path)], "not a MOSER run")
     shutil.copy(smoke_run / "config.json", tmp_path / "config.json")
     refused([str(tmp_path)], "no checkpoint.pt", "rerun")
-    (tmp_path / "checkpoint.pt").write_bytes(b"")
+    (tmp_path / "checkpoint.pt").write_bytes(b"")  # cut short: one line, not torch's traceback
+    refused([str(tmp_path)], "checkpoint.pt cannot be loaded", "rerun its `reproduce train` command")
+    shutil.copy(smoke_run / "checkpoint.pt", tmp_path / "checkpoint.pt")
     refused([str(tmp_path)], "no eval_states.npz", "at each evaluation", "continue training")
     # An output folder that cannot be written is refused before the grid is computed.
     (tmp_path / "a_file").write_text("x")

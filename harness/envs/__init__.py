@@ -10,6 +10,7 @@ MUJOCO_GL=egl unless the user already chose a backend. Conventions: docs/envs.md
 """
 from __future__ import annotations
 
+import functools
 import os
 
 # Must happen before anything imports mujoco; a value the user set wins.
@@ -17,7 +18,28 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from harness.envs.tasks import TASKS, TaskSpec, UnknownTaskError, format_task_table, get_task  # noqa: E402
 
-__all__ = ["make_env", "TASKS", "TaskSpec", "UnknownTaskError", "get_task", "format_task_table"]
+__all__ = ["make_env", "mjcf_cameras", "TASKS", "TaskSpec", "UnknownTaskError", "get_task", "format_task_table"]
+
+
+def mjcf_cameras(task) -> tuple[str, ...]:
+    """The names of the MJCF cameras of `task`'s model, in id order (loads the model: dm_control).
+    Config checks use it so that a camera id or name that does not exist fails before a run starts."""
+    spec = get_task(task)
+    return _mjcf_cameras(spec.name if spec is TASKS.get(spec.name) else spec)
+
+
+@functools.lru_cache(maxsize=None)
+def _mjcf_cameras(spec) -> tuple[str, ...]:
+    spec = get_task(spec)
+    if spec.suite == "dmc":
+        from harness.envs.dmc import load_dmc as load
+    else:
+        from harness.envs.jaco import load_jaco as load
+    env = load(spec, 0)  # held while its model is read: the physics is a weak reference to it (Jaco)
+    model = env.physics.model
+    names = tuple(model.id2name(i, "camera") or "" for i in range(model.ncam))
+    del env
+    return names
 
 
 def make_env(task: str, variant: str = "active", seed: int = 0, *,

@@ -186,21 +186,43 @@ _TASK_LIST = [
          sources="k=10, scale 1x: appendix Table 3; lookat torso: release --lookat default"),
     _dmc("walker_walk", "walker", "walk", 6, 10, 1.0,
          sources="k=10, scale 1x: appendix Table 3; lookat torso: release --lookat default"),
+    _dmc("quadruped_run", "quadruped", "run", 12, 2, 5.0, bounds=QUADRUPED_BOUNDS,
+         fixed_camera=2,
+         notes="distance bounds [0, 30] (appendix Fig. 2); start d=3 as in the paper (the "
+               "release starts at its d=30 bound); fixed view = camera 2 ('y'), as DreamerV2/DrQ",
+         sources="k=2, scale 5x: appendix Table 3"),
     _dmc("reacher_easy", "reacher", "easy", 2, 4, 1.0,
          start=(1.0, 90.0, -45.0), lookat=(0.0, 0.0, 0.0),
          notes="k=4 and scale 1x chosen (Table 3 is silent: the release's CLI defaults); "
                "start d=1.0 (release's default free camera is 0.99; at d=3 the 0.5-wide arena "
                "is ~13 px); lookat (0,0,0) = arm base = arena centre (reacher has no torso geom)",
          sources="release env_wrapper defaults; reacher.xml"),
-    _dmc("quadruped_run", "quadruped", "run", 12, 2, 5.0, bounds=QUADRUPED_BOUNDS,
-         fixed_camera=2,
-         notes="distance bounds [0, 30] (appendix Fig. 2); start d=3 as in the paper (the "
-               "release starts at its d=30 bound); fixed view = camera 2 ('y'), as DreamerV2/DrQ",
-         sources="k=2, scale 5x: appendix Table 3"),
 ] + [_jaco(c, x, y) for c, x, y in (("top_left", -0.09, 0.09), ("top_right", 0.09, 0.09),
                                      ("bottom_left", -0.09, -0.09), ("bottom_right", 0.09, -0.09))]
 
 TASKS: dict[str, TaskSpec] = {spec.name: spec for spec in _TASK_LIST}
+"""Every task `make_env` and `reproduce train --task` accept; the paper's eight come first, in
+the order of its figures (Fig. 3: cheetah, walker, quadruped, reacher; Fig. 4: the Jaco corners)."""
+_PAPER_TASKS = tuple(TASKS)
+
+
+def suite_tasks(suite: str) -> tuple[str, ...]:
+    """The paper's tasks of `suite` ('dmc' or 'jaco') in figure order: the experiments' task groups."""
+    if suite not in SUITES:
+        raise ValueError(f"unknown suite {suite!r}; valid: {', '.join(SUITES)}")
+    return tuple(name for name in _PAPER_TASKS if TASKS[name].suite == suite)
+
+
+def register_task(spec: TaskSpec, replace: bool = False) -> TaskSpec:
+    """Add `spec` to TASKS, so make_env, `reproduce train --task` and `reproduce list` know it
+    (docs/extending.md, "A new task"). Refuses a taken name unless `replace`; the paper's eight
+    cannot be replaced, and a new task joins no paper figure."""
+    if spec.name in _PAPER_TASKS:
+        raise ValueError(f"task {spec.name!r} is one of the paper's; register yours under another name")
+    if spec.name in TASKS and not replace and TASKS[spec.name] != spec:
+        raise ValueError(f"task {spec.name!r} is registered already; pick another name or pass replace=True")
+    TASKS[spec.name] = spec
+    return spec
 
 
 def get_task(name: str) -> TaskSpec:

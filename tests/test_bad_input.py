@@ -1,0 +1,151 @@
+"""Bad input, as a table: every case exits with its code, says one line that names the problem,
+shows no traceback, and leaves a finished run directory and the results beside it unchanged
+(compared by hash). All cases share one smoke run. argparse's own errors keep argparse's usage
+line above the error line."""
+from __future__ import annotations
+
+import hashlib
+import shutil
+from pathlib import Path
+
+import pytest
+
+from reproduce import cli
+from runtools import run_train
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures" / "results"
+
+# (argv, exit code, text the last stderr line must hold). {run}: a finished smoke MOSER run,
+# {results}: a results folder (copies of the fixtures), {file}: a plain file, {tmp}: a scratch folder.
+CASES = [
+    # ----- reproduce train: names, numbers, types, camera, config groups
+    (["train", "--task", "walker_run", "--preset", "smoke"], 2, "unknown task 'walker_run'"),
+    (["train", "--method", "dreamer"], 2, "unknown method 'dreamer'"),
+    (["train", "--preset", "giant"], 2, "unknown preset 'giant'"),
+    (["train", "--preset", "smoke", "--seed", "-3"], 2, "seed must be an integer >= 0, got -3"),
+    (["train", "--preset", "smoke", "seed=-3"], 2, "seed must be an integer >= 0"),
+    (["train", "--preset", "smoke", "threads=-1"], 2, "threads must be an integer >= 0"),
+    (["train", "--preset", "smoke", "threads=1.5"], 2, "takes an integer"),
+    (["train", "--preset", "smoke", "sensor_every=abc"], 2, "'sensor_every' takes an integer or none, got 'abc'"),
+    (["train", "--preset", "smoke", "sensor_every=0"], 2, "sensor_every (k) must be >= 1"),
+    (["train", "--preset", "smoke", "camera.mjcf=1"], 2, "camera.mjcf picks a fixed view"),
+    (["train", "--method", "dreamerv2", "--preset", "smoke", "camera.mjcf=99"], 2, "has no such MJCF camera; its cameras: 0='side'"),
+    (["train", "--method", "dreamerv2", "--preset", "smoke", "camera.mjcf=side"], 2, "'camera.mjcf' takes an integer or none, got 'side'"),
+    (["train", "--method", "drq", "--preset", "smoke", "camera.d_min=1"], 2, "a fixed view has none"),
+    (["train", "--method", "mb_multiview", "--preset", "smoke", "camera.pose=3,90,-45"], 2, "do not apply to the 'multiview'"),
+    (["train", "--preset", "smoke", "camera.pose=3,90"], 2, "camera.pose"),
+    (["train", "--preset", "smoke", "camera.pose=50,90,-45"], 2, "camera.pose"),
+    (["train", "--preset", "smoke", "camera.d_min=5"], 2, "above the start distance"),
+    (["train", "--preset", "smoke", "camera.d_min=-1"], 2, "camera.d_min must be >= 0"),
+    (["train", "--preset", "smoke", "camera.from_run=/nonexistent/run"], 2, "is not a finished run"),
+    (["train", "--preset", "smoke", "model.deter=0"], 2, "model.deter must be >= 1"),
+    (["train", "--preset", "smoke", "intrinsic.amim=-1"], 2, "intrinsic.amim must be >= 0"),
+    (["train", "--preset", "smoke", "intrinsic.amim_form=entropy"], 2, "posterior_entropy"),
+    (["train", "--preset", "smoke", "sensory.reward_baseline=2"], 2, "reward_baseline"),
+    (["train", "--preset", "smoke", "no_such_field=1"], 2, "unknown option 'no_such_field'"),
+    (["train", "--preset", "smoke", "model=3"], 2, "option 'model' is a group"),
+    (["train", "--preset", "smoke", "modeldeter"], 2, "must look like key=value"),
+    (["train", "--preset", "smoke", "device=tpu"], 2, "device='tpu' is not one of"),
+    (["train", "--preset", "smoke", "precision=fp8"], 2, "precision='fp8' is not one of"),
+    (["train", "--preset", "smoke", "render_quality=ultra"], 2, "render_quality='ultra' is not one of"),
+    (["train", "--preset", "smoke", "out_of_bounds=wrap"], 2, "out_of_bounds='wrap' is not one of"),
+    (["train", "--preset", "smoke", "save_video=maybe"], 2, "takes true/false"),
+    (["train", "--preset", "smoke", "total_env_steps=0"], 2, "total_env_steps must be >= 1"),
+    (["train", "--preset", "smoke", "eval_episodes=0"], 2, "eval_episodes must be >= 1"),
+    (["train", "--preset", "smoke", "sensor_scale=0,1,1"], 2, "sensor_scale must be"),
+    (["train", "--preset", "smoke", "sensor_scale=1,2"], 2, "sensor_scale must be"),
+    (["train", "--method", "sugarl", "--preset", "smoke", "fovea.size=100"], 2, "fovea"),
+    (["train", "--method", "drq", "--preset", "smoke", "joint=true"], 2, "mf_joint"),
+    (["train", "--preset", "smoke", "--run-dir", "{run}", "model.deter=64"], 3, "different config (model.deter"),
+    (["train", "--preset", "smoke", "--run-dir", "{file}/run"], 2, "{file}"),
+    # ----- experiments (sweeps)
+    (["fig9"], 2, "unknown command 'fig9'"),
+    (["fig3", "--profile", "huge", "--dry-run"], 2, "unknown profile 'huge'"),
+    (["fig3", "--tasks", "walker_run", "--dry-run"], 2, "unknown task 'walker_run'"),
+    (["fig3", "--methods", "dreamer", "--dry-run"], 2, "unknown method 'dreamer'"),
+    (["fig3", "--methods", "drq", "--dry-run"], 2, "method 'drq' is not part of fig3"),
+    (["fig3", "--workers", "0", "--dry-run"], 2, "--workers"),
+    (["fig3", "--workers", "-2", "--dry-run"], 2, "--workers"),
+    (["fig3", "--threads-per-worker", "-1", "--dry-run"], 2, "--threads-per-worker"),
+    (["fig3", "--seeds", "0", "--dry-run"], 2, "--seeds must be >= 1"),
+    (["fig3", "--backend", "cloud", "--dry-run"], 2, "invalid choice: 'cloud'"),
+    (["fig3", "--backend", "slurm", "--time", "-5", "--dry-run"], 2, "--time"),
+    (["fig3", "--profile", "smoke", "--runs", "{file}/runs"], 2, "--runs"),
+    (["fig3", "--profile", "smoke", "--results", "{file}/results", "--runs", "{tmp}/runs"], 2, "--results"),
+    (["ablation", "--remove", "foo", "--dry-run"], 2, "unknown part 'foo'; valid: vwm"),
+    (["status", "fig9"], 2, "unknown experiment 'fig9'"),
+    (["status", "fig3", "--profile", "huge"], 2, "unknown profile 'huge'"),
+    # ----- plot, report, claims: the CSVs are checked
+    (["plot", "fig9", "--from", "{results}"], 2, "unknown experiment 'fig9'"),
+    (["plot", "fig3", "--from", "/nonexistent.csv"], 2, "does not exist"),
+    (["plot", "fig3", "--from", "{results}/fig6.csv", "--out", "{tmp}/p"], 2, "holds results of fig6, not of fig3"),
+    (["plot", "fig4", "--from", "{results}/fig3.csv", "--out", "{tmp}/p"], 2, "holds results of fig3"),
+    (["plot", "fig6", "--from", "{tmp}/fig6_nofinal.csv", "--out", "{tmp}/p"], 2, "lacks the column(s) ['final_camera_d'"),
+    (["plot", "fig3", "--from", "{tmp}/garbage.csv", "--out", "{tmp}/p"], 2, "garbage.csv"),
+    (["plot", "fig3", "--from", "{results}", "--reps", "0"], 2, "--reps must be >= 1"),
+    (["plot", "fig3", "--from", "{results}", "--out", "{file}/figs"], 2, "cannot write to"),
+    (["report", "--results", "{results}", "--out", "{file}/r/report.html"], 2, "cannot write to"),
+    (["claims", "--profile", "huge"], 2, "invalid choice: 'huge'"),
+    # ----- analyses and tools
+    (["viewmap", "/nonexistent/run"], 2, "not a run directory"),
+    (["viewmap", "{run}", "--distances", "1,12"], 2, "distance 12.0 not in [0.0, 10.0]"),
+    (["viewmap", "{run}", "--steps", "600"], 2, "--steps must be in [1, 501]"),
+    (["viewmap", "{run}", "--out", "{file}/vm"], 2, "cannot write to"),
+    (["views", "--tasks", "foo"], 2, "unknown task 'foo'"),
+    (["mine", "/nonexistent.npz"], 2, "nonexistent.npz"),
+    (["fig1", "--profile", "huge"], 2, "invalid choice: 'huge'"),
+    (["list", "--bogus"], 2, "unrecognized arguments: --bogus"),
+]
+
+
+def _digest(folder: Path) -> dict[str, str]:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def place(tmp_path_factory):
+    root = tmp_path_factory.mktemp("bad_input")
+    run = root / "runs" / "moser" / "walker_walk" / "smoke" / "default" / "seed0"
+    run_train("--preset", "smoke", "--run-dir", str(run), "total_env_steps=1000")
+    results = root / "results"
+    shutil.copytree(FIXTURES, results)
+    (root / "a_file").write_text("not a folder\n")
+    scratch = root / "scratch"
+    scratch.mkdir()
+    lines = (FIXTURES / "fig6.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    keep = [i for i, c in enumerate(header) if not c.startswith("final_camera")]
+    (scratch / "fig6_nofinal.csv").write_text("\n".join(",".join(row.split(",")[i] for i in keep) for row in lines) + "\n")
+    (scratch / "garbage.csv").write_bytes(b"\x00\x01\xff not,a\ncsv\x00")
+    before = {"run": _digest(run), "results": _digest(results)}
+    yield {"run": str(run), "results": str(results), "file": str(root / "a_file"), "tmp": str(scratch)}
+    assert {"run": _digest(run), "results": _digest(results)} == before, "a bad input changed the run or the results"
+
+
+def test_the_table_has_sixty_cases():
+    assert len(CASES) >= 60 and len({tuple(c[0]) for c in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize("argv, code, text", CASES, ids=[" ".join(c[0])[:60] for c in CASES])
+def test_bad_input_is_one_line_and_changes_nothing(place, argv, code, text, capsys, monkeypatch):
+    monkeypatch.chdir(place["tmp"])
+    argv = [a.format(**place) for a in argv]
+    try:
+        got = cli.main(argv)
+    except SystemExit as exit_:  # argparse's own errors
+        got = exit_.code
+    assert got == code, capsys.readouterr().err
+    err = capsys.readouterr().err
+    lines = [line for line in err.strip().splitlines() if line.strip()]
+    assert "Traceback" not in err, err
+    assert lines, f"no message for {argv}"
+    if _argparse_case(text):  # argparse: usage line(s), then one error line
+        assert lines[-1].startswith(("usage:", "reproduce")) or ": error: " in lines[-1], err
+    else:
+        assert len(lines) == 1, f"{len(lines)} lines for {argv}:\n{err}"
+    assert text.format(**place) in lines[-1], err
+
+
+def _argparse_case(text: str) -> bool:
+    return text.startswith(("invalid choice", "unrecognized arguments"))
