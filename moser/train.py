@@ -1,6 +1,6 @@
 """MOSER's agent builder: what the trainer (harness/trainer.py) calls to build MOSER's agent.
 
-`reproduce train` is reproduce/train.py; harness.trainer.train trains or resumes one run.
+`reproduce train` is reproduce/commands/train.py; harness.trainer.train trains or resumes one run.
 """
 from __future__ import annotations
 

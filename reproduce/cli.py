@@ -3,10 +3,11 @@
 Each subcommand lives in its own module and is imported only when called, so `reproduce list`,
 `reproduce status`, `reproduce plot` and every `--dry-run` need neither torch nor dm_control.
 `reproduce <experiment>` (fig3, table1, ...: reproduce/experiments.py) runs that experiment's
-sweep (reproduce/run_experiment.py).
+sweep (reproduce/commands/experiment.py).
 """
 from __future__ import annotations
 
+import argparse
 import importlib
 import os
 import sys
@@ -20,19 +21,19 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 # name -> ("module:function", one-line help). Each function takes argv (list[str]) and returns
 # an exit code.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "list": ("reproduce.listing:main", "tasks, methods, presets and experiments"),
-    "train": ("reproduce.train:main", "train one run of any method (--method, default moser; resumes)"),
-    "ablation": ("reproduce.ablation:main", "MOSER default + one ablation on the DMC tasks: --remove vwm|amim|nfp|frm (Table 2)"),
-    "status": ("reproduce.run_experiment:status_main", "each run of an experiment: done / running / stopped / failed"),
-    "plot": ("reproduce.run_experiment:plot_main", "figures and tables of an experiment from its CSV only"),
-    "claims": ("reproduce.claims:main", "the paper's claims, each with its runs and a verdict computed from their CSVs"),
-    "report": ("reproduce.report:main", "one static HTML page with every figure and table, ours beside the paper's"),
-    "smoke": ("reproduce.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
-    "fig1": ("reproduce.run_experiment:fig1_main", "Fig. 1: MINE mutual information per viewpoint on Walker2d "
+    "list": ("reproduce.commands.listing:main", "tasks, methods, presets and experiments"),
+    "train": ("reproduce.commands.train:main", "train one run of any method (--method, default moser; resumes)"),
+    "ablation": ("reproduce.commands.ablation:main", "MOSER default + one ablation on the DMC tasks: --remove vwm|amim|nfp|frm (Table 2)"),
+    "status": ("reproduce.commands.experiment:status_main", "each run of an experiment: done / running / stopped / failed"),
+    "plot": ("reproduce.commands.plot:main", "figures and tables of an experiment from its CSV only"),
+    "claims": ("reproduce.analyses.claims:main", "the paper's claims, each with its runs and a verdict computed from their CSVs"),
+    "report": ("reproduce.commands.report:main", "one static HTML page with every figure and table, ours beside the paper's"),
+    "smoke": ("reproduce.commands.smoke:main", "a smoke MOSER run that ends in a figure of its return and camera path"),
+    "fig1": ("reproduce.commands.experiment:fig1_main", "Fig. 1: MINE mutual information per viewpoint on Walker2d "
              "(with --workers/--backend/--dry-run: through the sweep runner)"),
     "mine": ("harness.mine:main", "estimate I(X;Y) with MINE for arrays saved in .npy/.npz files"),
     "views": ("harness.envs.viewgrid:main", "PNG grid of every task from a few camera poses"),
-    "viewmap": ("reproduce.viewmap:main", "a MOSER run's intrinsic rewards (and MINE) over a grid of fixed camera poses"),
+    "viewmap": ("reproduce.analyses.viewmap:main", "a MOSER run's intrinsic rewards (and MINE) over a grid of fixed camera poses"),
 }
 
 
@@ -71,6 +72,15 @@ def one_line(err: BaseException) -> str:
     return text
 
 
+def _one_line_usage_errors() -> None:
+    """argparse prints its whole usage block above an error; here every error is one line, with
+    where to look for the options (each command's --help still shows the usage)."""
+    def error(self: argparse.ArgumentParser, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (`{self.prog} --help` lists the options)\n")
+
+    argparse.ArgumentParser.error = error  # this process is the command line: its parsers all behave so
+
+
 def _dispatch(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
@@ -79,7 +89,7 @@ def _dispatch(argv: list[str]) -> int:
     from reproduce.experiments import EXPERIMENTS
 
     if name in EXPERIMENTS and name not in COMMANDS:
-        from reproduce.run_experiment import main as experiment_main
+        from reproduce.commands.experiment import main as experiment_main
 
         return int(experiment_main(argv) or 0)
     if name not in COMMANDS:
@@ -103,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = [a for a in argv if a != "--debug"]
     command = argv[0] if argv and not argv[0].startswith("-") else ""
     prefix = f"reproduce {command}".rstrip()
+    _one_line_usage_errors()
     try:
         code = _dispatch(argv)
         sys.stdout.flush()  # a closed pipe shows here, inside the boundary

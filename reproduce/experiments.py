@@ -57,7 +57,7 @@ class ExperimentSpec:
     """Which run CSV feeds its results: 'eval' (eval.csv) or 'train' (train.csv: alpha, intrinsic terms)."""
     columns: tuple[str, ...] = ()
     """Value columns its drawer needs beyond step and return: a results CSV without them is refused
-    with one line (reproduce/results.py read_results)."""
+    with one line (reproduce/results/collect.py read_results)."""
     drawer: str = ""
     """'module:function(frame, out_dir, Options) -> list[Path]' drawing its figures and tables from its
     results frame (`reproduce plot`); empty: nothing is drawn."""

@@ -4,7 +4,7 @@ Methods are reached through lazy 'module:attr' strings, so listing and planning 
 torch nor dm_control (design decision 10). A method from outside this project registers itself
 with `register_method` from a module named in $REPRODUCE_PLUGINS (comma-separated) or in the
 `moser_repro.plugins` entry-point group; both are imported when this module is (docs/extending.md). Experiments are data in reproduce/experiments.py; they
-expand into RunSpecs, which the sweep runner (reproduce/sweep.py) hands to each method's trainer.
+expand into RunSpecs, which the sweep runner (reproduce/sweep/jobs.py) hands to each method's trainer.
 """
 from __future__ import annotations
 

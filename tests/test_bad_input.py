@@ -1,7 +1,7 @@
 """Bad input, as a table: every case exits with its code, says one line that names the problem,
 shows no traceback, and leaves a finished run directory and the results beside it unchanged
-(compared by hash). All cases share one smoke run. argparse's own errors keep argparse's usage
-line above the error line."""
+(compared by hash). All cases share one smoke run; argparse's own errors are one line too (the
+CLI drops argparse's usage block and points to --help)."""
 from __future__ import annotations
 
 import hashlib
@@ -87,7 +87,7 @@ CASES = [
     (["report", "--results", "{results}", "--out", "{file}/r/report.html"], 2, "cannot write to"),
     (["claims", "--profile", "huge"], 2, "invalid choice: 'huge'"),
     # ----- analyses and tools
-    (["viewmap", "/nonexistent/run"], 2, "not a run directory"),
+    (["viewmap", "/nonexistent/run"], 2, "/nonexistent/run is not a directory; give a run directory"),
     (["viewmap", "{run}", "--distances", "1,12"], 2, "distance 12.0 not in [0.0, 10.0]"),
     (["viewmap", "{run}", "--steps", "600"], 2, "--steps must be in [1, 501]"),
     (["viewmap", "{run}", "--out", "{file}/vm"], 2, "cannot write to"),
@@ -140,12 +140,5 @@ def test_bad_input_is_one_line_and_changes_nothing(place, argv, code, text, caps
     lines = [line for line in err.strip().splitlines() if line.strip()]
     assert "Traceback" not in err, err
     assert lines, f"no message for {argv}"
-    if _argparse_case(text):  # argparse: usage line(s), then one error line
-        assert lines[-1].startswith(("usage:", "reproduce")) or ": error: " in lines[-1], err
-    else:
-        assert len(lines) == 1, f"{len(lines)} lines for {argv}:\n{err}"
-    assert text.format(**place) in lines[-1], err
-
-
-def _argparse_case(text: str) -> bool:
-    return text.startswith(("invalid choice", "unrecognized arguments"))
+    assert len(lines) == 1, f"{len(lines)} lines for {argv}:\n{err}"
+    assert text.format(**place) in lines[0], err

@@ -11,7 +11,7 @@ import torch
 
 from harness.config import ConfigError
 from reproduce.registry import METHODS, method_config
-from reproduce.train import main as train_main
+from reproduce.commands.train import main as train_main
 from runtools import check_kill_and_resume, rows, run_train
 from harness.agent import AgentContext
 

@@ -1,4 +1,4 @@
-"""`reproduce claims` (reproduce/claims.py): the verdict rule on hand-made run CSVs (a clear win, a
+"""`reproduce claims` (reproduce/analyses/claims.py): the verdict rule on hand-made run CSVs (a clear win, a
 clear loss, overlapping seeds, a missing method), the probability of improvement against rliable
 called directly and against its definition, code versions flagged, and the table drawn with no
 runs at all, without torch."""
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduce import claims as C
+from reproduce.analyses import claims as C
 from reproduce.experiments import DMC_TASKS
 
 
@@ -125,7 +125,7 @@ def test_camera_claim_reads_the_final_camera(tmp_path: Path):
 
 def test_no_runs_at_all_every_claim_not_run_without_torch(tmp_path: Path):
     code = (
-        "import sys; from reproduce.claims import main; "
+        "import sys; from reproduce.analyses.claims import main; "
         f"rc = main(['--runs', {str(tmp_path / 'none')!r}, '--results', {str(tmp_path / 'res')!r}, "
         f"'--figures', {str(tmp_path / 'fig')!r}]); "
         "assert 'torch' not in sys.modules and 'dm_control' not in sys.modules, 'imported torch'; sys.exit(rc)")
@@ -179,7 +179,7 @@ def test_unwritable_outputs_are_refused_in_one_line(tmp_path: Path, capsys):
     assert C.main(["--runs", str(tmp_path), "--results", str(tmp_path / "a_file" / "r"), "--figures", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot write to" in err[0] and "--results" in err[0]
-    from reproduce import report
+    from reproduce.commands import report
 
     assert report.main(["--out", str(tmp_path / "a_file" / "report.html")]) == 2
     assert "cannot write to" in capsys.readouterr().err

@@ -138,7 +138,8 @@ def draw_toy(frame, out: Path, opts) -> list[Path]:
 def test_a_new_experiment_registered_plans_and_draws(monkeypatch, tmp_path, capsys):
     import pandas as pd
 
-    from reproduce import cli, experiments, plots
+    from reproduce import cli, experiments
+    from reproduce.figures import draw as plots
     from reproduce.experiments import Cell, ExperimentSpec, register_experiment
 
     monkeypatch.setattr(experiments, "EXPERIMENTS", dict(experiments.EXPERIMENTS))

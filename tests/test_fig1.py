@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from reproduce import fig1
-from reproduce.fig1_walker import VIEWPOINTS
+from reproduce.fig1 import pipeline as fig1
+from reproduce.fig1.walker import VIEWPOINTS
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -69,7 +69,7 @@ def test_smoke_end_to_end_then_skip(tmp_path, capsys):
 
 
 def test_dagger_resumes_after_last_round(tmp_path):
-    from reproduce.fig1_policy import StudentConfig, Teacher, TeacherConfig, train_student
+    from reproduce.fig1.policy import StudentConfig, Teacher, TeacherConfig, train_student
 
     teacher = Teacher(TeacherConfig(hidden=16))
     vp = VIEWPOINTS[0]
@@ -133,7 +133,7 @@ def test_cli_rejects_bad_arguments(tmp_path, capsys):
 
 
 def test_sweep_refuses_a_teacher_of_an_older_format_before_starting(tmp_path, capsys):
-    from reproduce.run_experiment import fig1_main
+    from reproduce.commands.experiment import fig1_main
 
     teacher = fig1.teacher_dir(tmp_path, "smoke")
     teacher.mkdir(parents=True)
@@ -151,7 +151,7 @@ def test_plot_stage_needs_neither_torch_nor_mujoco_and_keeps_the_csv(tmp_path):
         ",".join(fig1.CSV_FIELDS) + "\n"
         + "\n".join(f"small,{v.name},{v.distance},{v.azimuth},{v.elevation},1,0,{100 * i},10,5,300,{2 - 0.2 * i},"
                     f"0.1,2,nats,proprio,8000,1000,700,8000,100,50,20,30,cpu" for i, v in enumerate(VIEWPOINTS)) + "\n")
-    code = ("import sys; from reproduce import fig1; "
+    code = ("import sys; from reproduce.fig1 import pipeline as fig1; "
             f"rc = fig1.main(['--stage', 'plot', '--profile', 'small', '--out', r'{tmp_path}', "
             f"'--figures', r'{tmp_path / 'figs'}']); "
             "assert rc == 0, rc; "
@@ -165,7 +165,7 @@ def test_plot_stage_needs_neither_torch_nor_mujoco_and_keeps_the_csv(tmp_path):
 def test_student_is_deterministic_given_seed(tmp_path):
     import torch
 
-    from reproduce.fig1_policy import StudentConfig, Teacher, TeacherConfig, train_student
+    from reproduce.fig1.policy import StudentConfig, Teacher, TeacherConfig, train_student
 
     torch.manual_seed(0)
     teacher = Teacher(TeacherConfig(hidden=16))

@@ -17,7 +17,7 @@ from moser.config import MoserConfig
 from harness.replay import rows_for_budget
 from moser.train import build_agent
 from harness.trainer import Trainer
-from reproduce.train import main as train_main
+from reproduce.commands.train import main as train_main
 from runtools import check_kill_and_resume, rows as _rows, run_train
 
 SMOKE = ["--task", "walker_walk", "--preset", "smoke", "--seed", "3"]
@@ -125,7 +125,7 @@ def test_changed_config_is_refused(reference_run: Path, capsys):
 
 def test_a_run_directory_in_use_is_refused(tmp_path: Path, capsys):
     from reproduce.registry import RunSpec
-    from reproduce.sweep import run_state, train_job
+    from reproduce.sweep.jobs import run_state, train_job
     from runtools import lock_held_elsewhere
 
     run = tmp_path / "busy"

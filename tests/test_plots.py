@@ -15,12 +15,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from reproduce import plots
+from reproduce.commands.plot import main as plot_command
+from reproduce.figures import draw as plots
 from reproduce.experiments import EXPERIMENTS
 from reproduce.figures import aggregates, bars
 from reproduce.figures.common import Options
 from reproduce.registry import RunSpec
-from reproduce.results import KEY_COLUMNS, VALUE_COLUMNS, ResultsError, collect, read_results
+from reproduce.results.collect import KEY_COLUMNS, VALUE_COLUMNS, ResultsError, collect, read_results
 
 FIXTURES = Path(__file__).parent / "fixtures"
 RESULTS = FIXTURES / "results"
@@ -98,9 +99,9 @@ def test_plot_every_experiment_from_csv_alone(tmp_path):
     neither torch nor dm_control (nor mujoco) imported."""
     args = ["--from", str(RESULTS), "--out", str(tmp_path), "--reps", "50"]
     code = (f"import sys, reproduce.cli\n"
-            f"from reproduce import plots\n"
+            f"from reproduce.commands.plot import main as plot_command\nfrom reproduce.figures import draw as plots\n"
             f"for name in {sorted(plots.drawers())!r}:\n"
-            f"    assert plots.main([name, *{args!r}]) == 0, name\n"
+            f"    assert plot_command([name, *{args!r}]) == 0, name\n"
             f"bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]\n"
             f"assert not bad, bad\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=ROOT)
@@ -208,7 +209,7 @@ def test_rliable_ci_reproducible_and_brackets_the_point():
 
 
 def test_fig4_reps_option(tmp_path):
-    assert plots.main(["fig4", "--from", str(RESULTS / "fig4.csv"), "--out", str(tmp_path), "--reps", "40"]) == 0
+    assert plot_command(["fig4", "--from", str(RESULTS / "fig4.csv"), "--out", str(tmp_path), "--reps", "40"]) == 0
     assert set(pd.read_csv(tmp_path / "fig4.csv")["reps"]) == {40}
 
 
@@ -261,19 +262,19 @@ def test_curve_is_dashed_where_only_some_seeds_have_values():
 
 # ----- errors -----------------------------------------------------------------------------------
 def test_clear_errors(tmp_path, capsys):
-    assert plots.main(["fig99"]) == 2
+    assert plot_command(["fig99"]) == 2
     assert "valid: fig3, fig4" in capsys.readouterr().err
-    assert plots.main(["fig3", "--from", str(tmp_path / "nope.csv")]) == 2
+    assert plot_command(["fig3", "--from", str(tmp_path / "nope.csv")]) == 2
     err = capsys.readouterr().err
     assert "nope.csv does not exist" in err and "`reproduce fig3`" in err
     bad = tmp_path / "fig3.csv"
     bad.write_bytes(b'experiment,method\n"x,\x00\xff\n')
-    assert plots.main(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
+    assert plot_command(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert str(bad) in err and "`reproduce fig3`" in err
     bad.write_text("experiment,method,label,variant,task,seed,profile,step,return\n"
                    "fig3,moser,MOSER,,cheetah_run,0,smoke,ten,1\n")
-    assert plots.main(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
+    assert plot_command(["fig3", "--from", str(bad), "--out", str(tmp_path)]) == 2
     assert "column 'step' holds non-numbers" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.png"))
 
@@ -283,17 +284,17 @@ def test_an_unchanged_figure_is_byte_identical(tmp_path):
     import time
 
     for name in ("a", "b"):
-        assert plots.main(["fig3", "--from", str(RESULTS / "fig3.csv"), "--out", str(tmp_path / name)]) == 0
+        assert plot_command(["fig3", "--from", str(RESULTS / "fig3.csv"), "--out", str(tmp_path / name)]) == 0
         time.sleep(1.1)  # a creation date would now differ
     for suffix in ("pdf", "png"):
         assert (tmp_path / "a" / f"fig3.{suffix}").read_bytes() == (tmp_path / "b" / f"fig3.{suffix}").read_bytes(), suffix
 
 
 def test_a_results_csv_of_another_experiment_or_without_its_tasks_is_refused(tmp_path, capsys):
-    assert plots.main(["fig3", "--from", str(RESULTS / "fig6.csv"), "--out", str(tmp_path)]) == 2
+    assert plot_command(["fig3", "--from", str(RESULTS / "fig6.csv"), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "holds results of fig6, not of fig3" in err and len(err.strip().splitlines()) == 1
     dmc_only = pd.read_csv(RESULTS / "fig3.csv").assign(experiment="fig4")  # a fig4 CSV with no Jaco rows
     dmc_only.to_csv(tmp_path / "fig4.csv", index=False)
-    assert plots.main(["fig4", "--from", str(tmp_path / "fig4.csv"), "--out", str(tmp_path / "out")]) == 2
+    assert plot_command(["fig4", "--from", str(tmp_path / "fig4.csv"), "--out", str(tmp_path / "out")]) == 2
     assert "no rows on any task of fig4" in capsys.readouterr().err and not (tmp_path / "out" / "fig4.png").exists()

@@ -97,7 +97,7 @@ def test_a_reused_run_shows_its_setting_in_the_results(tmp_path):
     import pandas as pd
 
     from reproduce.experiments import plan
-    from reproduce.results import collect
+    from reproduce.results.collect import collect
 
     runs = [r for r in plan("fig5b", "smoke") if r.task == "cheetah_run" and r.shown_variant in ("k=10", "k=2")]
     for run in runs:

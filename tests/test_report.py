@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from reproduce import report
+from reproduce.commands import report
 from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import Options
 

@@ -174,7 +174,7 @@ def test_fig4_iqm_mean_and_median_on_skewed_scores_with_an_outlier_seed(tmp_path
 # ----------------------------------------------------------------------------- 6. tidy labels
 def test_collected_seeds_are_the_runs_seeds_not_their_order(tmp_path: Path):
     from reproduce.registry import RunSpec
-    from reproduce.results import collect
+    from reproduce.results.collect import collect
 
     runs = [RunSpec("moser", "walker_walk", 5, "smoke"), RunSpec("moser", "walker_walk", 2, "smoke")]
     for run, final in zip(runs, (555.0, 222.0)):
@@ -188,7 +188,7 @@ def test_collected_seeds_are_the_runs_seeds_not_their_order(tmp_path: Path):
 
 # ----------------------------------------------------------------------------- 7. guards, one layer at a time
 def _done_job(tmp_path: Path):
-    from reproduce.sweep import Job
+    from reproduce.sweep.jobs import Job
 
     run = tmp_path / "run"
     run.mkdir()
@@ -202,14 +202,14 @@ def _must_not_train(**kwargs):
 
 def test_execute_skips_a_finished_run_on_its_own(tmp_path: Path):
     """The SLURM path calls execute directly, so its DONE check must hold without the pool's."""
-    from reproduce.sweep import execute
+    from reproduce.sweep.jobs import execute
 
     job = _done_job(tmp_path)
     assert execute(job) == 0 and not (Path(job.run_dir) / "FAILED").exists()
 
 
 def test_local_pool_skips_a_finished_run_without_starting_a_worker(tmp_path: Path, monkeypatch):
-    import reproduce.sweep as sweep
+    import reproduce.sweep.jobs as sweep
 
     class NoProcesses:
         def Process(self, *args, **kwargs):  # noqa: N802 - multiprocessing's name

@@ -168,7 +168,7 @@ def test_slurm_sweep_requeues_a_timed_out_run_and_it_resumes(slurm: LocalSlurm, 
         assert (run / "DONE").exists() and _eval_steps(run / "eval.csv") == [0, 1000, 2000]
     assert (tmp_path / "runs/slurm/fig3/submitted.json").exists()  # submitit's folder is kept
     results = tmp_path / "results/fig3.csv"
-    if results.exists():  # reproduce.results is there: one row per (run, step), none missing
+    if results.exists():  # reproduce.results.collect is there: one row per (run, step), none missing
         with open(results, newline="") as fh:
             keys = Counter((r["method"], r["seed"], int(float(r["step"]))) for r in csv.DictReader(fh))
         assert set(keys) == {(m, "0", s) for m in ("moser", "mf_multiview") for s in (0, 1000, 2000)}

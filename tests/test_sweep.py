@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from reproduce import cli
-from reproduce.sweep import BUSY, Job, run_local, run_state
+from reproduce.sweep.jobs import BUSY, Job, run_local, run_state
 from runtools import lock_held_elsewhere, rows, run_train
 
 SWEEP = ["fig3", "--profile", "smoke", "--tasks", "walker_walk", "--methods", "moser", "mf_multiview"]
@@ -81,7 +81,7 @@ def test_killed_sweep_resumes_with_no_duplicate_and_no_missing_row(killed_and_re
         train_steps = [int(float(r["step"])) for r in rows(cwd / run / "train.csv")]
         assert train_steps == expected_eval_steps(method)[1:], (method, train_steps)  # one row per episode
     results = cwd / "results" / "fig3.csv"
-    if results.exists():  # reproduce.results is in this checkout
+    if results.exists():  # reproduce.results.collect is in this checkout
         with open(results, newline="") as fh:
             keys = Counter((r["method"], r["task"], r["seed"], int(float(r["step"]))) for r in csv.DictReader(fh))
         assert set(keys.values()) == {1}, "duplicate rows"
@@ -131,7 +131,7 @@ def _bad_job(run_dir: Path, depends=()) -> Job:
     """A job that fails at once: its config has an unknown field."""
     kwargs = dict(method="moser", task="walker_walk", seed=0, profile="smoke", overrides=("no_such_field=1",),
                   run_dir=str(run_dir))
-    return Job(str(run_dir), "reproduce.sweep:train_run", tuple(kwargs.items()), tuple(depends), 1200, "moser", "smoke")
+    return Job(str(run_dir), "reproduce.sweep.jobs:train_run", tuple(kwargs.items()), tuple(depends), 1200, "moser", "smoke")
 
 
 def test_failed_run_is_retried_once_then_reported_and_dependents_skipped(tmp_path: Path):
@@ -252,10 +252,10 @@ def test_a_finished_run_without_evaluations_is_not_called_done(tmp_path: Path, c
     (run / "DONE").write_text("2000\n")
     if content is not None:
         (run / "eval.csv").write_text(content)
-    state = run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000))
+    state = run_state(Job(str(run), "reproduce.sweep.jobs:train_run", budget=2000))
     assert state.status == "failed" and "eval.csv" in state.reason
     (run / "eval.csv").write_text("step,return\n0,1.5\n")
-    assert run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000)).status == "done"
+    assert run_state(Job(str(run), "reproduce.sweep.jobs:train_run", budget=2000)).status == "done"
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -290,7 +290,7 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
     import pandas as pd
 
     from reproduce.registry import RunSpec
-    from reproduce.run_experiment import collect_results
+    from reproduce.commands.experiment import collect_results
 
     runs = [RunSpec("moser", "walker_walk", 0, "smoke"), RunSpec("moser", "walker_walk", 1, "smoke")]
     for run, marker in zip(runs, ("DONE", "FAILED")):

@@ -13,7 +13,7 @@ import pytest
 import torch
 from torch import nn
 
-from reproduce import viewmap
+from reproduce.analyses import viewmap
 from tests.runtools import run_train
 
 GRID = ["--distances", "1,3", "--elevations", "-60,-30", "--azimuths", "45,135"]
@@ -89,7 +89,7 @@ def test_rank_agreement_with_mine_by_hand():
 
 
 def test_sensory_replay_reward_structure_by_hand():
-    from reproduce.sensory_replay import reward_structure
+    from reproduce.analyses.sensory_replay import reward_structure
 
     def replay(rewards, d):
         obs = np.stack([np.asarray(d, float), np.zeros(len(d)), np.linspace(0, 1, len(d))], 1)

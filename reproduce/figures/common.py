@@ -188,7 +188,7 @@ def markdown(frame: pd.DataFrame) -> str:
 
 def write_table(display: pd.DataFrame, tidy: pd.DataFrame, out: Path, name: str, caption: str) -> list[Path]:
     """<name>.md (caption + Markdown of `display`) and <name>.csv (`tidy`), written to `out`."""
-    from reproduce.results import write_csv_atomic
+    from reproduce.results.collect import write_csv_atomic
 
     out.mkdir(parents=True, exist_ok=True)
     md, csv = out / f"{name}.md", out / f"{name}.csv"

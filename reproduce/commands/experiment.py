@@ -15,7 +15,7 @@ ends, reproduce.results.collect writes results/<experiment>.csv from everything 
 `reproduce plot <experiment>` draws it. Each run's output goes to <run_dir>/log.txt (local) or
 <run_dir>/slurm-<job id>.out (SLURM). With --backend slurm this process submits job arrays and
 waits for them (runs depending on others are submitted once their sources are DONE), so start it
-under tmux, screen or nohup: reproduce/slurm.py.
+under tmux, screen or nohup: reproduce/sweep/slurm.py.
 """
 from __future__ import annotations
 
@@ -28,7 +28,8 @@ from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
 from reproduce.registry import ABLATIONS
-from reproduce.sweep import Job, RunState, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
+from reproduce.sweep.jobs import Job, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
+from reproduce.sweep.projection import format_plan
 
 SWEEP_FLAGS = ("--backend", "--workers", "--threads-per-worker", "--dry-run", "--partition", "--time", "--gpus",
                "--cpus", "--mem", "--array-parallelism", "--max-requeues", "--poll-s")
@@ -90,76 +91,6 @@ def _error(prog: str, err: Exception) -> int:
     return 2
 
 
-# ----------------------------------------------------------------------------- projection
-def load_benchmarks(bench_dir: str | Path) -> dict[tuple[str, str, str], tuple[float, str]]:
-    """(method, preset, 'cpu'|'gpu') -> (training-loop env steps per second, source file) from the
-    benchmark JSONs (scripts/bench_*.py); the first file in name order wins."""
-    table: dict[tuple[str, str, str], tuple[float, str]] = {}
-    for path in sorted(Path(bench_dir).glob("*.json")):
-        try:
-            rows = json.loads(path.read_text()).get("results", [])
-        except (OSError, ValueError, AttributeError):
-            continue
-        for row in rows if isinstance(rows, list) else []:
-            if not isinstance(row, dict) or "training_loop_env_steps_per_s" not in row or "preset" not in row:
-                continue
-            method = row.get("method") or ("moser" if path.stem.startswith("moser") else None)
-            kind = "gpu" if "gpu" in path.stem or "cuda" in str(row.get("device", "")) else "cpu"
-            if method:
-                table.setdefault((method, row["preset"], kind), (float(row["training_loop_env_steps_per_s"]), path.name))
-    return table
-
-
-def _hours(steps: int, rate: tuple[float, str] | None) -> float | None:
-    return None if rate is None or rate[0] <= 0 else steps / rate[0] / 3600
-
-
-def _fmt_h(h: float | None) -> str:
-    return "no benchmark" if h is None else f"{h:.3g}"
-
-
-def format_plan(title: str, jobs: list[Job], states: list[RunState], bench_dir: str | Path, backend: str) -> str:
-    """The dry run: runs done / to do, env steps, projected CPU and GPU hours per method and profile."""
-    todo = [(j, s) for j, s in zip(jobs, states) if s.status != "done"]
-    lines = [f"{title}: {len(jobs)} runs ({len(jobs) - len(todo)} done, {len(todo)} to do)"]
-    total = sum(s.budget for s in states)
-    left = {j.run_dir: max(0, s.budget - s.step) for j, s in todo}
-    if total:
-        lines.append(f"env steps: {total:,} in total, {sum(left.values()):,} to do")
-    bench = load_benchmarks(bench_dir)
-    groups: dict[tuple[str, str], list[Job]] = defaultdict(list)
-    for j, _ in todo:
-        if j.budget:
-            groups[(j.method, j.profile)].append(j)
-    if groups:
-        lines.append(f"projected hours of the runs to do (training-loop env steps/s from {bench_dir}/*.json, "
-                     f"measured on walker_walk; one run per process at the benchmark's threads):")
-        lines.append(f"  {'method':<13} {'profile':<8} {'runs':>5} {'env steps':>12} {'CPU hours':>13} {'GPU hours':>13}")
-        sums = {"cpu": [0.0, 0], "gpu": [0.0, 0]}
-        for (method, profile), group in sorted(groups.items()):
-            steps = sum(left[j.run_dir] for j in group)
-            cells = {}
-            for kind in ("cpu", "gpu"):
-                h = _hours(steps, bench.get((method, profile, kind)))
-                cells[kind] = _fmt_h(h)
-                if h is None:
-                    sums[kind][1] += len(group)
-                else:
-                    sums[kind][0] += h
-            lines.append(f"  {method:<13} {profile:<8} {len(group):>5} {steps:>12,} {cells['cpu']:>13} {cells['gpu']:>13}")
-        n = sum(len(g) for g in groups.values())
-        tot = {k: "no benchmark" if v[1] == n else f"{v[0]:.3g}" + (f" (+{v[1]} runs with no benchmark)" if v[1] else "")
-               for k, v in sums.items()}
-        lines.append(f"  total CPU hours {tot['cpu']}; GPU hours {tot['gpu']}")
-    lines.append(f"backend: {backend}")
-    for j, s in zip(jobs, states):
-        progress = f"{s.step:,} / {s.budget:,}" if s.budget else ""
-        extra = f" (log: {s.log})" if s.status == "failed" else ""
-        waits = f" [after {', '.join(j.depends)}]" if j.depends and s.status != "done" else ""
-        lines.append(f"  {s.status:<12} {j.run_dir}  {progress}{waits}{extra}")
-    return "\n".join(lines)
-
-
 # ----------------------------------------------------------------------------- running
 def _threads(args) -> int:
     if args.threads_per_worker is not None:
@@ -174,7 +105,7 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
     threads = _threads(args)
     if args.backend == "local":
         return run_local(jobs, workers=args.workers, threads=threads, progress=not args.no_progress)
-    from reproduce.slurm import SlurmOptions, run_slurm
+    from reproduce.sweep.slurm import SlurmOptions, run_slurm
 
     opts = SlurmOptions(partition=args.partition, time_min=args.time, gpus=args.gpus, cpus=args.cpus, mem_gb=args.mem,
                         array_parallelism=args.array_parallelism, max_requeues=args.max_requeues,
@@ -186,11 +117,11 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
 def collect_results(experiment: str, runs, args) -> None:
     """results/<experiment>.csv from every run that has logged an evaluation, finished, unfinished or
     failed (results never shrink because a run failed: its rows stay, and it is named), then its
-    figures and tables (reproduce.plots)."""
+    figures and tables (reproduce.figures.draw)."""
     from harness.rundir import RunDir
     from reproduce.figures.common import PlotError
-    from reproduce.plots import draw, load_frame
-    from reproduce.results import ResultsError, collect
+    from reproduce.figures.draw import draw, load_frame
+    from reproduce.results.collect import ResultsError, collect
 
     done = [r for r in runs if RunDir(r.run_dir(args.runs)).is_done()]
     taken = [r for r in runs if (RunDir(r.run_dir(args.runs)) / RunDir.EVAL).exists()]
@@ -228,7 +159,7 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
         return 0
-    from reproduce.results import check_writable
+    from reproduce.results.collect import check_writable
 
     try:  # the sweep's results and figures must be writable before hours of training
         check_writable(args.results, "--results")
@@ -303,10 +234,10 @@ def ablation_main(argv: list[str] | None = None) -> int:
 
 
 def fig1_main(argv: list[str] | None = None) -> int:
-    """`reproduce fig1`: its own pipeline (reproduce.fig1.main); with sweep options (--workers,
+    """`reproduce fig1`: its own pipeline (reproduce.fig1.pipeline.main); with sweep options (--workers,
     --backend, --dry-run, ...) its teacher and (viewpoint, seed) runs go through the sweep runner
     first, and fig1.main then collects and plots (skipping every finished run)."""
-    from reproduce import fig1
+    from reproduce.fig1 import pipeline as fig1
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not any(a.split("=")[0] in SWEEP_FLAGS for a in argv):
@@ -347,7 +278,7 @@ def _scan(root: str) -> list[Job]:
         except (OSError, ValueError):
             budget = 0
         method, _, profile = cfg.parts[-6:-3]
-        jobs.append(Job(str(cfg.parent), "reproduce.sweep:train_run", budget=budget, method=method, profile=profile))
+        jobs.append(Job(str(cfg.parent), "reproduce.sweep.jobs:train_run", budget=budget, method=method, profile=profile))
     return jobs
 
 
@@ -363,7 +294,7 @@ def status_main(argv: list[str] | None = None) -> int:
         if args.experiment is None:
             jobs, title = _scan(args.runs), f"every run under {args.runs}/"
         elif args.experiment == "fig1":
-            from reproduce import fig1
+            from reproduce.fig1 import pipeline as fig1
 
             try:
                 seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
@@ -394,16 +325,3 @@ def status_main(argv: list[str] | None = None) -> int:
                                                                             s.status in ("running", "stopped") else "")
         print(f"  {s.status:<12} {j.run_dir}  {steps}{extra}")
     return 0
-
-
-def plot_main(argv: list[str] | None = None) -> int:
-    """`reproduce plot <experiment> [--from CSV]`: figures and tables from CSVs (reproduce.plots.main)."""
-    try:
-        from reproduce.plots import main as plots_main
-    except ModuleNotFoundError as err:
-        if err.name != "reproduce.plots":
-            raise
-        print("reproduce plot: reproduce.plots is not available in this checkout", file=sys.stderr)
-        return 2
-    return int(plots_main(list(sys.argv[1:] if argv is None else argv)) or 0)
-

@@ -3,7 +3,7 @@
 `collect(experiment, runs)` reads each run's eval.csv (or train.csv for the experiments whose
 `source` is 'train': alpha, intrinsic) and writes results/<experiment>.csv with one row per run
 CSV row: experiment, method, label, variant, task, seed, profile, step, then the value columns.
-Figures and tables (reproduce/plots.py) read only these files. Imports neither torch nor
+Figures and tables (reproduce/figures/draw.py) read only these files. Imports neither torch nor
 dm_control (harness.rundir does, so the atomic write here is its own).
 
 Error policy: a run with no CSV yet, or a CSV with a header and no rows, is skipped and listed

@@ -18,8 +18,8 @@ from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, task_title
-from reproduce.plots import draw, load_frame
-from reproduce.results import MissingResultsError, ResultsError
+from reproduce.figures.draw import draw, load_frame
+from reproduce.results.collect import MissingResultsError, ResultsError
 
 FIG1_TITLE = "Fig. 1 (appendix D.1): MINE estimate of I(image; state) per Walker2d viewpoint (reproduce fig1)"
 FIG1_PAPER = ("Fig. 1 / appendix D.1: the mutual information between image and state differs across viewpoints and "
@@ -135,7 +135,7 @@ def claims_section(results: Path) -> tuple[str, str]:
         return "missing", head.format("missing") + '<p class="missing">not run yet: <code>reproduce claims</code></p></section>'
     import pandas as pd
 
-    from reproduce.claims import to_markdown
+    from reproduce.analyses.claims import to_markdown
 
     try:
         table = pd.read_csv(path, keep_default_na=False)
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.reps < 1:
         print("reproduce report: --reps must be >= 1", file=sys.stderr)
         return 2
-    from reproduce.results import check_writable
+    from reproduce.results.collect import check_writable
 
     try:
         check_writable(Path(args.out).parent, "--out")

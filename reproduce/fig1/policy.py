@@ -28,7 +28,7 @@ from harness.checkpoint import atomic_torch_save
 from harness.rundir import atomic_savez, atomic_write_json
 from harness.sac import SAC
 from harness.trainer import resolve_device
-from reproduce.fig1_walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
+from reproduce.fig1.walker import ACTION_DIM, STATE_DIM, Viewpoint, WalkerCam
 
 Log = Callable[[str], None]
 

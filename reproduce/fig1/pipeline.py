@@ -6,7 +6,7 @@
     reproduce fig1 --stage plot               # figure from results/fig1.csv only
 
 Per (viewpoint, seed) run: a pixel student is distilled from a cached state-based SAC teacher
-by DAgger from that viewpoint's 64x64 images (reproduce/fig1_policy.py), tested alone, and the
+by DAgger from that viewpoint's 64x64 images (reproduce/fig1/policy.py), tested alone, and the
 (image, true state) pairs of its test episodes go to MINE (harness.mine, conv statistics network).
 Each run lives in <out>/fig1/<profile>/runs/<viewpoint>_seed<k>/, resumes from its last finished
 stage, and is skipped once its result.json exists, so a sweep runner can shard the list that
@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from reproduce.fig1_walker import VIEWPOINTS, VIEWPOINTS_BY_NAME
+from reproduce.fig1.walker import VIEWPOINTS, VIEWPOINTS_BY_NAME
 
 Log = Callable[[str], None]
 
@@ -82,7 +82,7 @@ class Fig1Profile:
 
 def _profiles() -> dict[str, Fig1Profile]:
     from harness.mine import MineConfig
-    from reproduce.fig1_policy import StudentConfig, TeacherConfig
+    from reproduce.fig1.policy import StudentConfig, TeacherConfig
 
     return {
         "smoke": Fig1Profile(
@@ -133,7 +133,7 @@ class Fig1Run:
     profile: str
     """Preset name."""
     viewpoint: str
-    """Name in reproduce.fig1_walker.VIEWPOINTS."""
+    """Name in reproduce.fig1.walker.VIEWPOINTS."""
     seed: int
     """Seed of the student, its episodes and MINE."""
 
@@ -156,7 +156,7 @@ def teacher_dir(out: Path, profile: str) -> Path:
 
 def ensure_teacher(prof: Fig1Profile, out: Path, log: Log = _log):
     """Train the profile's teacher once (file lock: parallel shards wait for one trainer)."""
-    from reproduce.fig1_policy import train_teacher
+    from reproduce.fig1.policy import train_teacher
 
     d = teacher_dir(out, prof.name)
     d.mkdir(parents=True, exist_ok=True)
@@ -207,7 +207,7 @@ def run_one(run: Fig1Run, out: Path, *, keep_data: bool = False, log: Log = _log
 
     from harness.mine import estimate_mi
     from harness.rundir import atomic_write_json
-    from reproduce.fig1_policy import rollout_student, train_student
+    from reproduce.fig1.policy import rollout_student, train_student
 
     if not cfg_path.exists():
         atomic_write_json(cfg_path, config)
@@ -422,7 +422,7 @@ def save_views(out: Path, profile: str, fast_render: bool) -> Path:
     if not path.exists():
         import imageio.v3 as iio
 
-        from reproduce.fig1_walker import viewpoint_strip
+        from reproduce.fig1.walker import viewpoint_strip
 
         strip = viewpoint_strip(fast_render=fast_render)
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -363,7 +363,7 @@ def fig1_judge(results: Path):
         rows = pd.read_csv(path)
         if rows.empty or not {"viewpoint", "mi", "return", "seed"} <= set(rows):
             return Verdict(NOT_RUN, "")
-        from reproduce.fig1 import spearman_ci
+        from reproduce.fig1.pipeline import spearman_ci
 
         groups = [g for _, g in rows.groupby("viewpoint")]
         rho, low, high = spearman_ci([list(g["mi"]) for g in groups], [list(g["return"]) for g in groups])
@@ -480,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--results", default="results", help="folder of claims.csv (and fig1.csv, read)")
     p.add_argument("--figures", default="paper_figures", help="folder of claims.md")
     args = p.parse_args(argv)
-    from reproduce.results import check_writable
+    from reproduce.results.collect import check_writable
 
     try:
         check_writable(args.results, "--results")
@@ -490,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as err:
         print(f"reproduce claims: error: {err}", file=sys.stderr)
         return 2
-    from reproduce.results import write_csv_atomic, write_text_atomic
+    from reproduce.results.collect import write_csv_atomic, write_text_atomic
 
     results, figures = Path(args.results), Path(args.figures)
     try:

@@ -59,7 +59,7 @@ class RunData:
     episode_seed: int | None = None
     """The env seed of that evaluation episode (None if it could not be recovered)."""
     sensory_replay: dict | None = None
-    """The checkpoint's sensory replay state (reproduce/sensory_replay.py), if it has one."""
+    """The checkpoint's sensory replay state (reproduce/analyses/sensory_replay.py), if it has one."""
 
 
 # ----------------------------------------------------------------------------- the run directory
@@ -332,7 +332,7 @@ def score_frames(wm, seq: dict, condition, pixels, icfg) -> dict:
             ref = nfp_reward(wm, f[:k], None if c is None else c[:k], p[:k])
             if not torch.allclose(values[:k].mean(), ref, rtol=1e-4, atol=1e-2):
                 raise RuntimeError("moser.intrinsic.nfp_reward is no longer the frame mean of image_log_prob; "
-                                   "update reproduce/viewmap.py's per-frame NFP")
+                                   "update reproduce/analyses/viewmap.py's per-frame NFP")
             nfp.append(values.mean(1))
         out = {"amim": amim, "nfp": torch.cat(nfp), "frm": frm}
         out = {k: v.double().cpu().numpy() for k, v in out.items()}
@@ -433,9 +433,9 @@ def compute_viewmap(run: RunData, distances=DEFAULT_DISTANCES, elevations=DEFAUL
 
 
 def replay_structure(run: RunData) -> dict | None:
-    """reproduce.sensory_replay.reward_structure of the run's sensory replay (None without one)."""
+    """reproduce.analyses.sensory_replay.reward_structure of the run's sensory replay (None without one)."""
     from harness.envs import get_task
-    from reproduce.sensory_replay import reward_structure
+    from reproduce.analyses.sensory_replay import reward_structure
 
     if run.sensory_replay is None:
         return None
@@ -550,7 +550,7 @@ def main(argv: list[str] | None = None) -> int:
         bounds = get_task(cfg.task).bounds
         probe = ((bounds[0][0] + bounds[0][1]) / 2, (bounds[1][0] + bounds[1][1]) / 2, 0.0)
         make_grid(bounds, probe, args.distances, args.elevations, args.azimuths, cfg.task)
-        from reproduce.results import check_writable
+        from reproduce.results.collect import check_writable
 
         check_writable(args.out, "--out")  # before minutes of grid work, not after
         if not args.no_figures:
@@ -574,7 +574,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"[viewmap] {len(rows)} poses x {meta['frames']} frames in {meta['wall_s']:.0f} s -> {csv_path} "
           f"({json_path.name})")
     if meta["sensory_replay"]:
-        from reproduce.sensory_replay import describe
+        from reproduce.analyses.sensory_replay import describe
 
         print(f"[viewmap] {describe(meta['sensory_replay'])}")
     if meta["spearman_vs_mine"]:

@@ -29,7 +29,7 @@ from pathlib import Path
 import submitit
 
 from harness.rundir import RunDir
-from reproduce.sweep import BUSY, Job, Progress, SweepReport, dependency_verdict, execute, job_dir
+from reproduce.sweep.jobs import BUSY, Job, Progress, SweepReport, dependency_verdict, execute, job_dir
 
 
 class RunTask(submitit.helpers.Checkpointable):

@@ -11,6 +11,6 @@ from __future__ import annotations
 
 def main(argv: list[str] | None = None) -> int:
     """`reproduce ablation --remove vwm|amim|nfp|frm [sweep options]`."""
-    from reproduce.run_experiment import ablation_main
+    from reproduce.commands.experiment import ablation_main
 
     return ablation_main(argv)

@@ -4,7 +4,7 @@ A job is one resumable unit of work with a run directory: a callable 'module:fun
 with keyword arguments, the file that marks it finished, and the run directories it depends on.
 A RunSpec of reproduce/experiments.py is one kind (``train_job``: the method's one trainer); a
 Fig. 1 (viewpoint, seed) run and its cached teacher are others (``fig1_jobs``). Both backends
-(this module's local pool, reproduce/slurm.py) take the same list of jobs and call ``execute``.
+(this module's local pool, reproduce/sweep/slurm.py) take the same list of jobs and call ``execute``.
 
 Why a pool of our own: submitit's LocalExecutor starts every job at once, and EGL contexts do
 not survive fork, so every worker is a fresh 'spawn' process that builds its envs itself and
@@ -87,7 +87,7 @@ def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
     kwargs = dict(method=run.method, task=run.task, seed=run.seed, profile=run.profile, overrides=overrides,
                   run_dir=run.run_dir(root))
     label = f"{run.method}/{run.task}/{run.variant or 'default'}/seed{run.seed}"
-    return Job(run.run_dir(root), "reproduce.sweep:train_run", tuple(kwargs.items()),
+    return Job(run.run_dir(root), "reproduce.sweep.jobs:train_run", tuple(kwargs.items()),
                tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, "DONE", label)
 
 
@@ -101,20 +101,20 @@ def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[
 
 def fig1_jobs(profile: str, seeds: int, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
     """Fig. 1 as jobs: its cached state teacher first, then one job per (viewpoint, seed) that depends on it."""
-    from reproduce import fig1
+    from reproduce.fig1 import pipeline as fig1
 
     teacher = str(fig1.teacher_dir(Path(out), profile))
     meta = Path(teacher) / "teacher.json"
     if meta.exists():  # an older teacher would count as done and fail every run that loads it
         import json
 
-        from reproduce.fig1_policy import check_stored
+        from reproduce.fig1.policy import check_stored
 
         check_stored(meta, json.loads(meta.read_text()), fig1.get_profile(profile).teacher)
-    jobs = [Job(teacher, "reproduce.sweep:fig1_teacher", (("profile", profile), ("out", out)), profile=profile,
+    jobs = [Job(teacher, "reproduce.sweep.jobs:fig1_teacher", (("profile", profile), ("out", out)), profile=profile,
                 done_file="teacher.json", label=f"fig1/{profile}/teacher")]
     for run in fig1.plan(profile, seeds, viewpoints):
-        jobs.append(Job(str(run.run_dir(Path(out))), "reproduce.sweep:fig1_run",
+        jobs.append(Job(str(run.run_dir(Path(out))), "reproduce.sweep.jobs:fig1_run",
                         (("profile", profile), ("viewpoint", run.viewpoint), ("seed", run.seed), ("out", out)),
                         (teacher,), profile=profile, done_file="result.json",
                         label=f"fig1/{run.viewpoint}/seed{run.seed}"))
@@ -130,15 +130,15 @@ def _torch_threads(threads: int) -> None:
 
 def fig1_teacher(profile: str, out: str, threads: int = 0) -> None:
     """Worker target: train (or load) Fig. 1's state teacher of `profile`."""
-    from reproduce import fig1
+    from reproduce.fig1 import pipeline as fig1
 
     _torch_threads(threads)
     fig1.ensure_teacher(fig1.get_profile(profile), Path(out))
 
 
 def fig1_run(profile: str, viewpoint: str, seed: int, out: str, threads: int = 0) -> None:
-    """Worker target: one Fig. 1 (viewpoint, seed) run (reproduce.fig1.run_one)."""
-    from reproduce import fig1
+    """Worker target: one Fig. 1 (viewpoint, seed) run (reproduce.fig1.pipeline.run_one)."""
+    from reproduce.fig1 import pipeline as fig1
 
     _torch_threads(threads)
     fig1.run_one(fig1.Fig1Run(profile, viewpoint, seed), Path(out))

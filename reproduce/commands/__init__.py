@@ -1,0 +1,1 @@
+"""The commands of `reproduce`: argparse and printing, one file each, calling library functions."""
