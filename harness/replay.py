@@ -8,7 +8,9 @@ Frames stay uint8 until a batch is moved to the model's device.
 Persistence: `flush(dir)` appends the rows added since the last flush as one atomic .npz chunk,
 so a checkpoint only writes what is new; `load(dir, rows)` rebuilds the replay up to a
 checkpoint's row count and deletes chunks written after it (a run killed between a flush and
-its checkpoint).
+its checkpoint). Chunks are deflated (np.savez_compressed; lossless, so resume stays
+bit-identical; sizes in docs/experiments.md, scripts/bench_replay.py); np.load reads the
+uncompressed chunks of older run directories the same way.
 """
 from __future__ import annotations
 
@@ -61,6 +63,9 @@ def rows_for_budget(total_env_steps: int, episode_steps: int, action_repeat: int
 
 class SequenceReplay:
     """A ring buffer of agent steps with uniform sequence sampling."""
+
+    compress_chunks = True
+    """flush() deflates its chunks (False: np.savez's uncompressed chunks, as run directories before had)."""
 
     def __init__(self, capacity: int, pixel_shape: tuple[int, ...], action_dim: int, *, verbose: bool = True,
                  memory_fraction: float = 0.8):
@@ -142,7 +147,7 @@ class SequenceReplay:
             return
         rows = self.last(self.total - start)
         path = directory / f"chunk_{start:010d}_{self.total:010d}.npz"
-        atomic_savez(path, **rows)
+        atomic_savez(path, compress=self.compress_chunks, **rows)
         self.flushed = self.total
 
     def load(self, directory: str | Path, rows: int) -> None:

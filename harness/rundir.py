@@ -48,10 +48,11 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         fh.write(data)
 
 
-def atomic_savez(path: str | Path, **arrays: np.ndarray) -> None:
-    """np.savez into `path` atomically, streamed to the file (no second copy in memory)."""
+def atomic_savez(path: str | Path, *, compress: bool = False, **arrays: np.ndarray) -> None:
+    """np.savez (np.savez_compressed with `compress`) into `path` atomically, streamed to the file
+    (no second copy in memory). np.load reads either."""
     with _atomic_open(path) as fh:
-        np.savez(fh, **arrays)
+        (np.savez_compressed if compress else np.savez)(fh, **arrays)
 
 
 def atomic_write_csv(path: str | Path, fieldnames: list[str], rows: list[dict[str, Any]]) -> None:

@@ -1,8 +1,9 @@
 """Replay persistence and sampling ranges, MINE's reported bound and gradient, camera bounds.
 
-Protects: harness.replay.SequenceReplay (every column survives flush/load, including a resume
-from an older checkpoint; sampled windows cover exactly the valid starts, oldest and newest
-included, with all columns of a window from the same rows), harness.mine.estimate_mi (the
+Protects: harness.replay.SequenceReplay (every column survives flush/load bit for bit, including a
+resume from an older checkpoint, from deflated chunks, uncompressed ones and a mix; sampled windows
+cover exactly the valid starts, oldest and newest included, with all columns of a window from the
+same rows), harness.mine.estimate_mi (the
 reported `mi` is the DV bound on the test split, recomputed here over all test pairs with the
 fitted network; the bias-corrected gradient is grad mean(T_joint) - grad mean(e^T_marg) / EMA,
 recomputed here from the minibatches and parameters the fit used) and
@@ -83,6 +84,68 @@ def test_sampled_windows_cover_exactly_the_valid_starts(rows, capacity, valid):
     assert torch.equal(batch.pixels[:, :, 2, 0, 0].long(), (t + 120) % 256)
     assert torch.equal(batch.is_first[1:], (t[1:] % 7 == 0).float())
     assert torch.all(batch.is_first[0] == 1)
+
+
+def _natural(rows: int, capacity: int, flush_dir, flush_at, compress_at=None) -> SequenceReplay:
+    """A replay of smooth, compressible frames and non-round floats, flushed at `flush_at`; a chunk
+    is written uncompressed (as run directories before compression had) unless its flush row is in
+    `compress_at` (None: all compressed)."""
+    rng = np.random.default_rng(3)
+    rep = SequenceReplay(capacity, (3, 16, 16), 2, verbose=False)
+    ramp = np.add.outer(np.arange(16), np.arange(16))
+    for t in range(rows):
+        frame = (np.stack([ramp + t, ramp * 2, ramp + 3 * t]) % 256).astype(np.uint8)
+        rep.add(frame, rng.standard_normal(2).astype(np.float32), float(rng.standard_normal()), t % 9 == 0, rng.standard_normal(3).astype(np.float32),
+                rng.standard_normal(3).astype(np.float32))
+        if t + 1 in flush_at:
+            if compress_at is not None and t + 1 not in compress_at:
+                rep.compress_chunks = False  # the instance's own switch; the class default stays
+            rep.flush(flush_dir)
+            rep.__dict__.pop("compress_chunks", None)
+    return rep
+
+
+def _chunk_compression(path) -> set[int]:
+    import zipfile
+
+    with zipfile.ZipFile(path) as zf:
+        return {info.compress_type for info in zf.infolist()}
+
+
+def test_flushed_chunks_are_deflated_and_resume_bit_identical(tmp_path):
+    import zipfile
+
+    rep = _natural(90, 60, tmp_path, (40, 90))
+    chunks = sorted(tmp_path.glob("chunk_*.npz"))
+    assert [c.name for c in chunks] == ["chunk_0000000000_0000000040.npz", "chunk_0000000040_0000000090.npz"]
+    assert all(_chunk_compression(c) == {zipfile.ZIP_DEFLATED} for c in chunks)
+    raw = 40 * SequenceReplay.bytes_per_row((3, 16, 16), 2)
+    assert chunks[0].stat().st_size < raw / 2  # smooth frames deflate well
+    again = SequenceReplay(60, (3, 16, 16), 2, verbose=False)
+    again.load(tmp_path, 90)
+    for col in COLUMNS:
+        assert getattr(again, col).dtype == getattr(rep, col).dtype
+        assert getattr(again, col).tobytes() == getattr(rep, col).tobytes(), col  # bit for bit, floats included
+
+
+@pytest.mark.parametrize("compress_at", [(), (90,)], ids=["old-uncompressed", "mixed"])
+def test_run_directories_with_uncompressed_chunks_still_load(tmp_path, compress_at):
+    """A run directory from before compression (every chunk np.savez's), and one resumed since (old
+    chunks, then deflated ones), rebuild the same replay."""
+    import zipfile
+
+    rep = _natural(90, 60, tmp_path, (40, 90), compress_at=compress_at)
+    kinds = [_chunk_compression(c) for c in sorted(tmp_path.glob("chunk_*.npz"))]
+    assert kinds == [{zipfile.ZIP_STORED}, {zipfile.ZIP_DEFLATED} if compress_at else {zipfile.ZIP_STORED}]
+    again = SequenceReplay(60, (3, 16, 16), 2, verbose=False)
+    again.load(tmp_path, 90)
+    for col in COLUMNS:
+        assert getattr(again, col).tobytes() == getattr(rep, col).tobytes(), col
+    older = SequenceReplay(60, (3, 16, 16), 2, verbose=False)
+    older.load(tmp_path, 40)  # resume from the first checkpoint: only the old chunk is read
+    reference = _natural(40, 60, tmp_path / "unused", ())
+    for col in COLUMNS:
+        assert getattr(older, col).tobytes() == getattr(reference, col).tobytes(), col
 
 
 # ----------------------------------------------------------------------------- MINE
