@@ -5,8 +5,10 @@
 
 Each experiment's figures and tables are redrawn from its results CSV into the report's folder
 (so the page never shows a stale figure); an experiment without results is listed as
-"not run yet: `reproduce <name>`". The paper's side is its caption and, where the appendix
-tables publish them, its numbers. Imports neither torch nor dm_control.
+"not run yet: `reproduce <name>`". Runs of different profiles (smoke, small, paper) get a
+subsection each, never one pooled figure; the viewmaps of results/viewmap/ close the page. The
+paper's side is its caption and, where the appendix tables publish them, its numbers. Imports
+neither torch nor dm_control.
 """
 from __future__ import annotations
 
@@ -16,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from reproduce.experiments import EXPERIMENTS
+from reproduce.experiments import EXPERIMENTS, PROFILES
 from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, task_title
 from reproduce.plots import draw, load_frame
 from reproduce.results import MissingResultsError, ResultsError
@@ -127,6 +129,57 @@ def _ours(paths: list[Path], page_dir: Path) -> str:
     return "\n".join(parts) + (f"<p>Files: {links}</p>" if links else "")
 
 
+def _by_profile(name: str, frame, page_dir: Path, opts: Options) -> str:
+    """Ours, one subsection per profile (paper, small, smoke), so that runs of different budgets are
+    never pooled into one figure: beside the page for a single profile, in <profile>/ for several."""
+    present = set(map(str, frame["profile"]))
+    profiles = [p for p in reversed(PROFILES) if p in present] + sorted(present - set(PROFILES))
+    parts = []
+    for profile in profiles:
+        folder = page_dir if len(profiles) == 1 else page_dir / profile
+        paths = draw(name, frame[frame["profile"].astype(str) == profile], folder, opts)
+        tag = html.escape(profile)
+        parts.append(f'<h3 data-profile="{tag}">profile {tag}</h3>' + _ours(paths, page_dir))
+    return "\n".join(parts)
+
+
+def viewmap_section(results: Path, page_dir: Path) -> tuple[str, str]:
+    """(status, HTML) of the viewmaps (`reproduce viewmap`): one subsection per <results>/viewmap/<run>.json.
+
+    Shows the heat maps `reproduce viewmap` drew beside the page; where it drew none there, they are
+    drawn from the CSV (with the evaluation camera path when the run directory is at hand), and an
+    existing figure is never overwritten."""
+    import json
+
+    import numpy as np
+
+    from reproduce.figures.viewmap import AXES, plot_viewmap
+
+    head = ('<section id="viewmap" data-status="{}"><h2>Viewmaps: a run\'s intrinsic rewards over fixed camera poses '
+            '(reproduce viewmap)</h2>')
+    metas = [p for p in sorted((results / "viewmap").glob("*.json")) if p.with_suffix(".csv").exists()]
+    if not metas:
+        return "missing", (head.format("missing") + '<p class="missing">not run yet: <code>reproduce viewmap RUN_DIR'
+                           '</code></p></section>')
+    parts = []
+    for path in metas:
+        try:
+            meta = json.loads(path.read_text())
+            run = meta["run"]
+            pngs = [page_dir / f"viewmap_{run}_{grid}.png" for grid in (*AXES, "frames")]
+            if not any(p.exists() for p in pngs[:len(AXES)]):
+                states = Path(meta.get("run_dir", "")) / "eval_states.npz"
+                pose = np.load(states)["camera_pose"] if states.is_file() else None
+                plot_viewmap(path.with_suffix(".csv"), meta, pose, page_dir)
+            body = _ours([p for p in pngs if p.exists()], page_dir)
+            title = f"{run} ({meta['task']}, eval step {meta['eval_step']:,})"
+        except (OSError, ValueError, KeyError) as err:
+            title = path.stem
+            body = f'<p class="error">could not draw {html.escape(str(path))}: {html.escape(str(err))}</p>'
+        parts.append(f"<h3>{html.escape(title)}</h3>{body}")
+    return "ok", head.format("ok") + "\n".join(parts) + "</section>"
+
+
 def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[str, str]:
     """(status, HTML) of one experiment: status 'ok', 'missing' or 'error'."""
     spec = EXPERIMENTS.get(name)
@@ -137,9 +190,9 @@ def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[st
             if not png.exists():
                 raise MissingResultsError(f"{png} does not exist")
             paths = [png, *(p for p in [page_dir / "fig1.pdf", results / "fig1.csv"] if p.exists())]
+            status, ours = "ok", _ours(paths, page_dir)
         else:
-            paths = draw(name, load_frame(name, results=results), page_dir, opts)
-        status, ours = "ok", _ours(paths, page_dir)
+            status, ours = "ok", _by_profile(name, load_frame(name, results=results), page_dir, opts)
     except MissingResultsError:
         status, ours = "missing", f'<p class="missing">not run yet: <code>reproduce {name}</code></p>'
     except (ResultsError, ValueError, KeyError) as err:
@@ -181,6 +234,8 @@ def build(results: str | Path = "results", out: str | Path = "paper_figures/repo
     for name in ["fig1", *EXPERIMENTS]:
         statuses[name], text = section(name, results, out.parent, opts)
         sections.append(text)
+    statuses["viewmap"], text = viewmap_section(results, out.parent)
+    sections.append(text)
     missing = [n for n, s in statuses.items() if s == "missing"]
     summary = ("<p>Not run yet: " + ", ".join(f"<code>reproduce {n}</code>" for n in missing) + "</p>") if missing else ""
     toc = " · ".join(f'<a href="#{n}">{n}</a>' for n in statuses)

@@ -297,3 +297,113 @@ def test_a_results_csv_of_another_experiment_or_without_its_tasks_is_refused(tmp
     dmc_only.to_csv(tmp_path / "fig4.csv", index=False)
     assert plots.main(["fig4", "--from", str(tmp_path / "fig4.csv"), "--out", str(tmp_path / "out")]) == 2
     assert "no rows on any task of fig4" in capsys.readouterr().err and not (tmp_path / "out" / "fig4.png").exists()
+
+
+# ----- figures at the paper's layout (tests/paper_layout.py: 8 tasks, 6 methods, 4 seeds) --------
+@pytest.fixture
+def kept_figures(monkeypatch):
+    """Figures the drawers finish, kept open (plt.close deferred) so their layout can be measured."""
+    from reproduce.figures.common import plt
+
+    real, kept = plt.close, []
+    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    yield kept
+    for fig in kept:
+        real(fig)
+
+
+@pytest.fixture(scope="module")
+def paper_results(tmp_path_factory):
+    from paper_layout import write_results
+
+    return write_results(tmp_path_factory.mktemp("paper_layout"))
+
+
+def _boxes(fig):
+    renderer = fig.canvas.get_renderer()
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    return ([leg.get_window_extent(renderer) for leg in legends], [ax.get_window_extent(renderer) for ax in fig.axes])
+
+
+@pytest.mark.parametrize("name", sorted(set(plots.DRAWERS) - {"table1", "table2"}))
+def test_legends_sit_below_the_panels_at_paper_layout(name, paper_results, kept_figures, tmp_path):
+    """No legend box overlaps any panel (the data area), so no legend hides a curve or a bar."""
+    plots.draw(name, plots.load_frame(name, paper_results), tmp_path, Options(reps=20, quiet=True))
+    boxes = [_boxes(fig) for fig in kept_figures]
+    assert name == "fig4" or any(legends for legends, _ in boxes), f"{name}: no legend"  # fig4 labels its rows
+    for legends, panels in boxes:
+        hits = [(i, j) for i, leg in enumerate(legends) for j, ax in enumerate(panels) if leg.overlaps(ax)]
+        assert not hits, f"{name}: legend(s) on panel(s) {hits}"
+
+
+def test_fig6_is_a_grid_that_reads_at_report_width(paper_results, tmp_path):
+    import matplotlib.image
+
+    plots.draw("fig6", plots.load_frame("fig6", paper_results), tmp_path, Options(quiet=True))
+    for name in ("fig6", "fig6_training"):
+        height, width = matplotlib.image.imread(tmp_path / f"{name}.png").shape[:2]
+        assert width <= 1.5 * height and width <= 1500, (name, width, height)  # was 2904 x 440
+
+
+def test_a_one_task_fig3_keeps_its_panel_height(paper_results, kept_figures, tmp_path):
+    """Six methods' legend below one panel: the figure grows, the panel keeps (nearly) the height it
+    has in the four-task figure."""
+    frame = plots.load_frame("fig3", paper_results)
+    plots.draw("fig3", frame, tmp_path / "four", Options(quiet=True))
+    plots.draw("fig3", frame[frame["task"] == "walker_walk"], tmp_path / "one", Options(quiet=True))
+    four, one = (min(box.height for box in _boxes(fig)[1]) / fig.dpi for fig in kept_figures)
+    assert one >= 2.0 and one >= 0.85 * four, (one, four)  # was 1.1 in beside 2.3
+
+
+@pytest.mark.parametrize("score", [0.0, 30.0])
+def test_fig4_axes_span_a_readable_range_when_all_scores_are_equal(score, kept_figures, tmp_path):
+    """Equal final returns give zero-width CIs: each panel still spans >= 0.1 normalised-score units
+    around the score, with plain tick labels (no 1e-14 offset)."""
+    frame = read_results(RESULTS / "fig4.csv", "fig4").assign(**{"return": score})
+    plots.draw("fig4", frame, tmp_path, Options(reps=20, quiet=True))
+    (fig,) = kept_figures
+    fig.canvas.draw()
+    for ax in fig.axes:
+        lo, hi = ax.get_xlim()
+        value = 1 - score / 250 if ax.get_title().startswith("Optimality Gap") else score / 250
+        assert hi - lo >= 0.1 and lo <= value <= hi, (ax.get_title(), lo, hi)
+        assert ax.xaxis.get_offset_text().get_text() == "", ax.get_title()
+
+
+def test_score_limits():
+    assert aggregates.score_limits([0.0], [0.0]) == pytest.approx((-0.005, 0.105))  # kept at >= 0
+    assert aggregates.score_limits([1.0], [1.0]) == pytest.approx((0.895, 1.005))   # kept at <= 1
+    assert aggregates.score_limits([0.5], [0.5]) == pytest.approx((0.445, 0.555))   # centred
+    assert aggregates.score_limits([0.2, 0.3], [0.5, 0.9]) == pytest.approx((0.165, 0.935))  # data + 5% of 0.7
+
+
+@pytest.mark.parametrize("points", [3, 21])
+def test_identical_curves_stay_distinguishable(points):
+    """Two labels with the same values (precision's fp32 beside a bf16 that resolved to fp32): the
+    lines differ in marker, and their markers sit at different steps when the curve is dense."""
+    from reproduce.figures.common import plt
+    from reproduce.figures.curves import draw_curves
+
+    rows = [{"method": "moser", "label": label, "variant": variant, "task": "walker_walk", "profile": "small",
+             "seed": seed, "step": 1000 * i, "return": 10.0 * i + seed}
+            for label, variant in (("MOSER", ""), ("MOSER (fp32)", "fp32")) for seed in (0, 1) for i in range(points)]
+    fig, ax = plt.subplots()
+    draw_curves(ax, pd.DataFrame(rows), "return")
+    first, second = ax.lines
+    assert list(first.get_ydata()) == list(second.get_ydata())  # the same curve twice
+    assert first.get_marker() not in (None, "None", "") and first.get_marker() != second.get_marker()
+    if points > 8:
+        def marked(line):
+            start, stride = line.get_markevery()
+            return set(line.get_xdata()[start::stride])
+        assert marked(first) and marked(second) and not marked(first) & marked(second)
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("name", ["fig5a", "camera_variants", "fig3"])
+def test_every_label_of_a_figure_has_its_own_colour(name, paper_results):
+    """Variants take tab10 colours other than the methods' own (fig5a's w/o NFP was MOSER's red)."""
+    from reproduce.figures.common import label_colours
+
+    colours = label_colours(plots.load_frame(name, paper_results))
+    assert len(set(colours.values())) == len(colours) > 1, colours

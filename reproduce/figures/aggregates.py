@@ -21,6 +21,8 @@ from reproduce.figures.common import (Options, PlotError, empty_panel, final_row
                                       write_table)
 
 METRICS = ("Median", "IQM", "Mean", "Optimality Gap")
+MIN_SPAN = 0.1
+"""The narrowest normalised-score axis a Fig. 4 panel gets (scores lie in [0, 1])."""
 
 
 def score_matrices(frame: pd.DataFrame, tasks: tuple[str, ...] = JACO_TASKS) -> tuple[dict, list[str]]:
@@ -75,6 +77,20 @@ def interval_estimates(scores: dict, reps: int = 2000, seed: int = 0) -> pd.Data
     return pd.DataFrame(rows, columns=["label", "metric", "point", "ci_low", "ci_high", "runs", "tasks", "reps"])
 
 
+def score_limits(low, high, min_span: float = MIN_SPAN) -> tuple[float, float]:
+    """x-limits of a normalised-score panel: the CIs' range widened to at least `min_span` about its
+    centre, kept inside [0, 1] when the data are, plus a 5% margin each side. Equal scores (a zero-width
+    CI) would otherwise autoscale to a range of 1e-14 around them, and bars would touch the frame."""
+    lo, hi = float(np.nanmin(low)), float(np.nanmax(high))
+    span = max(hi - lo, min_span)
+    a = (lo + hi - span) / 2
+    if lo >= 0 and a < 0:
+        a = 0.0
+    elif hi <= 1 and a + span > 1:
+        a = 1.0 - span
+    return a - 0.05 * span, a + 1.05 * span
+
+
 def fig4(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
     """Fig. 4: one panel per metric, one horizontal 95% CI bar per method with its point estimate;
     the numbers also go to fig4.md and fig4.csv."""
@@ -92,6 +108,7 @@ def fig4(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path
             r = rows.loc[label]
             ax.barh(y, r["ci_high"] - r["ci_low"], left=r["ci_low"], height=0.6, color=colours[label], alpha=0.75)
             ax.plot([r["point"]] * 2, [y - 0.3, y + 0.3], color="k", lw=1.5)
+        ax.set_xlim(*score_limits(rows["ci_low"], rows["ci_high"]))
         ax.set_yticks(range(len(labels)), labels if ax is axes[0] else [""] * len(labels))
         ax.set_title(metric + (" (lower is better)" if metric == "Optimality Gap" else ""), fontsize=10)
         ax.set_xlabel("normalised score")

@@ -147,8 +147,7 @@ def fig7(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path
             series.append(series_of(values, steps, f"{setting} ({METHODS[method].label})", colour))
         grouped_bars(ax, [STEPS(s) for s in steps], series, title=family, ylabel="episode return")
         ax.set_xlabel("environment steps")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="upper left")
+    figure_legend(fig, axes, ncol=2)  # below the panels, off the bars: a column per family
     note = profile_note(keep) if len(keep) else "no runs"
     suptitle(fig, f"Fig. 7, Quadruped Run (ours, {note}): {ERRORBARS}")
     return save(fig, out, "fig7")

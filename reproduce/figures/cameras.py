@@ -13,8 +13,8 @@ import numpy as np
 import pandas as pd
 
 from reproduce.figures.bars import grouped_bars, series_of
-from reproduce.figures.common import (BAND, ERRORBARS, Options, final_rows, mean_std, ordered_tasks, plt,
-                                      profile_note, save, suptitle, task_title, write_table)
+from reproduce.figures.common import (BAND, ERRORBARS, Options, figure_legend, final_rows, mean_std, ordered_tasks,
+                                      plt, profile_note, save, suptitle, task_title, write_table)
 from reproduce.figures.curves import draw_curves
 
 AXES = {"d": "distance d", "az": "azimuth (deg)", "el": "elevation (deg)"}
@@ -34,7 +34,7 @@ def fig6(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path
     tasks = ordered_tasks(final)
     note = profile_note(frame)
 
-    fig, axes = plt.subplots(1, 3, figsize=(max(10.0, 1.1 * len(tasks) * 3), 4))
+    fig, axes = _rows(max(6.0, 1.0 * len(tasks) + 2))
     for ax, (key, name) in zip(axes, AXES.items()):
         values = {t: list(g[f"final_camera_{key}"]) for t, g in final.groupby("task")}
         grouped_bars(ax, [task_title(t) for t in tasks], [series_of(values, tasks, name, "#d62728")],
@@ -44,12 +44,14 @@ def fig6(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path
 
     colours = {t: plt.get_cmap("tab10")(i % 10) for i, t in enumerate(tasks)}
     shown = frame.assign(task=[task_title(t) for t in frame["task"]])
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    fig, axes = _rows(10.0)
     for ax, (key, name) in zip(axes, AXES.items()):
         draw_curves(ax, shown, f"camera_{key}", by="task", colours={task_title(t): c for t, c in colours.items()},
                     order=[task_title(t) for t in tasks], title=f"{name} over training")
         ax.set_ylabel(name)
-    axes[-1].legend(fontsize=7)
+        if ax is not axes[-1]:
+            ax.set_xlabel("")
+    figure_legend(fig, axes)
     suptitle(fig, f"Camera over training (ours, {note}; mean pose over each evaluation): {BAND}")
     paths += save(fig, out, "fig6_training")
 
@@ -67,6 +69,13 @@ def fig6(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path
                         "seeds": stats["d"][2]})
     caption = f"Fig. 6 camera parameters (ours, {note}): mean ± std over seeds of the final pose."
     return paths + write_table(pd.DataFrame(display), pd.DataFrame(rows), out, "fig6", caption)
+
+
+def _rows(width: float):
+    """A figure of one row per camera axis (d, az, el) sharing the x axis: a grid that reads at the
+    report's width, where three panels side by side made an 8-task strip 26 inches wide."""
+    fig, axes = plt.subplots(len(AXES), 1, figsize=(width, 2.4 * len(AXES) + 0.9), sharex=True)
+    return fig, list(axes)
 
 
 def _f(mean: float, std: float) -> str:

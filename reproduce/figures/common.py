@@ -64,8 +64,11 @@ def method_colour(method: str, fallback: str = "0.3") -> str:
 
 
 def label_colours(frame: pd.DataFrame) -> dict[str, str]:
-    """Colour per label: a method's own colour for its default variant, tab10 for variants."""
-    colours, cycle = {}, iter(plt.get_cmap("tab10").colors[1:] * 3)
+    """Colour per label: a method's own colour for its default variant, tab10 for variants, skipping
+    the colours of the methods in `frame` (tab10's red is MOSER's: w/o NFP drew in MOSER's red)."""
+    taken = {matplotlib.colors.to_hex(method_colour(m)) for m in frame["method"].unique()}
+    free = [c for c in plt.get_cmap("tab10").colors[1:] if matplotlib.colors.to_hex(c) not in taken]
+    colours, cycle = {}, iter(free * 3)
     for (method, variant, label), _ in frame.groupby(["method", "variant", "label"], sort=False):
         if label not in colours:
             colours[label] = method_colour(method) if not variant else matplotlib.colors.to_hex(next(cycle))
@@ -159,13 +162,16 @@ def stable_metadata(path: Path) -> dict | None:
 def save(fig, out: Path, name: str, formats: tuple[str, ...] = ("png", "pdf")) -> list[Path]:
     """Write `fig` to <out>/<name>.png and .pdf (or the given `formats`), close it, and return the paths.
 
-    The panels are laid out above the figure legend (figure_legend), however many rows it has.
+    The figure legend (figure_legend) gets a strip of its own below the panels: the figure grows by
+    the legend's height, so a long legend never squashes the panels (a one-task Fig. 3 with six methods).
     """
     out.mkdir(parents=True, exist_ok=True)
     bottom = 0.0
     if fig.legends:
         renderer = fig.canvas.get_renderer()
-        bottom = max(leg.get_window_extent(renderer).height for leg in fig.legends) / fig.bbox.height + 0.02
+        legend_in = max(leg.get_window_extent(renderer).height for leg in fig.legends) / fig.dpi + 0.1
+        fig.set_figheight(fig.get_figheight() + legend_in)
+        bottom = legend_in / fig.get_figheight()
     fig.tight_layout(rect=(0, bottom, 1, 1))
     paths = [out / f"{name}.{fmt}" for fmt in formats]
     for path in paths:

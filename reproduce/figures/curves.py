@@ -16,6 +16,19 @@ from reproduce.figures.common import (BAND, RUN_KEYS, STEPS, Options, empty_pane
 
 MAX_POINTS = 200
 """Above this many distinct steps (train.csv: one row per episode), runs are binned to 100 bins."""
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">")
+"""One marker per line of a panel, so identical curves (precision's fp32 and bf16) stay distinguishable."""
+MARKS = 8
+"""About this many markers per line; each line's are shifted so that equal lines' do not coincide."""
+
+
+def _markevery(points: int, index: int, lines: int):
+    """Which of `points` points line `index` of `lines` marks: all of them when there are few, else
+    about MARKS, starting at a different point for each line."""
+    if points <= MARKS:
+        return None
+    stride = points // MARKS
+    return (index * stride // max(lines, 1) % stride, stride)
 
 
 def _binned_steps(steps: pd.Series, bins: int = 100) -> pd.Series:
@@ -34,7 +47,8 @@ def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: 
     Each run is first averaged within a step (or step bin), then the line is the mean over
     runs (seeds) and the band spans their min and max. The legend label says n (runs). The line is
     solid where every run has a value and dashed where only some do (unfinished runs collected
-    with --collect-only), so a mean of fewer seeds never passes for the mean of all.
+    with --collect-only), so a mean of fewer seeds never passes for the mean of all. Each line has
+    its own marker (MARKERS), placed apart from the other lines' markers.
     """
     data = frame.dropna(subset=[y])
     if title:
@@ -44,7 +58,7 @@ def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: 
         return
     data = data.assign(x=_binned_steps(data["step"]))
     groups = order if order is not None else list(dict.fromkeys(data[by]))
-    for key in groups:
+    for index, key in enumerate(groups):
         part = data[data[by] == key]
         if part.empty:
             continue
@@ -55,13 +69,14 @@ def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: 
         full = stats[stats["count"] == n]
         partial = len(full) < len(stats)
         label = f"{key} (n={n}; dashed: fewer)" if partial else f"{key} (n={n})"
-        marker = "o" if len(stats) < 4 else None
+        marks = {"marker": MARKERS[index % len(MARKERS)], "ms": 4, "mfc": "white", "mew": 1.0}
         if len(full):
-            line, = ax.plot(full.index, full["mean"], color=colour, lw=1.6, label=label, marker=marker, ms=3)
+            line, = ax.plot(full.index, full["mean"], color=colour, lw=1.6, label=label,
+                            markevery=_markevery(len(full), index, len(groups)), **marks)
             colour, label = line.get_color(), "_nolegend_"
         if partial:
             line, = ax.plot(stats.index, stats["mean"], color=colour, lw=1.2, ls="--", label=label,
-                            marker=marker, ms=3)
+                            markevery=_markevery(len(stats), index, len(groups)), **marks)
         ax.fill_between(stats.index, stats["min"], stats["max"], color=line.get_color(), alpha=0.2, lw=0)
     ax.xaxis.set_major_formatter(STEPS)
     ax.set_xlabel("environment steps")
@@ -69,7 +84,8 @@ def draw_curves(ax, frame: pd.DataFrame, y: str, *, by: str = "label", colours: 
 
 
 def _panels(n: int, rows: int = 1, width: float = 3.8, height: float = 3.2):
-    fig, axes = plt.subplots(rows, n, figsize=(width * n, height * rows + 0.8), squeeze=False)
+    """n columns x `rows` panels; at least 6 inches wide, so a one-task figure's title and legend fit."""
+    fig, axes = plt.subplots(rows, n, figsize=(max(width * n, 6.0), height * rows + 0.8), squeeze=False)
     return fig, axes
 
 
