@@ -12,7 +12,7 @@ import pandas as pd
 
 from harness.envs.tasks import TASKS
 from reproduce.experiments import EXPERIMENTS, plan
-from reproduce.results import KEY_COLUMNS, VALUE_COLUMNS, variant_label
+from reproduce.results.collect import KEY_COLUMNS, VALUE_COLUMNS, variant_label
 
 BUDGET = 1_000_000
 EVAL_EVERY = 50_000
