@@ -31,8 +31,15 @@ def format_registry() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="reproduce list", description=__doc__)
-    parser.add_argument("what", nargs="?", choices=("all", "tasks", "methods"), default="all")
+    parser.add_argument("what", nargs="?", choices=("all", "tasks", "methods", "suite"), default="all",
+                        help="suite: every dm_control suite task, the paper's and the others (loads dm_control)")
     args = parser.parse_args(argv)
+    if args.what == "suite":
+        from harness.envs.suite import suite_names
+        from harness.envs.tasks import get_task
+
+        print(format_task_table([get_task(name) for name in suite_names()]))
+        return 0
     if args.what in ("all", "tasks"):
         print("tasks:")
         print(format_task_table())

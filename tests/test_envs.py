@@ -304,7 +304,7 @@ def test_render_quality_and_render_view_leave_state_alone():
 # ---- bad input ---------------------------------------------------------------------------------
 def test_bad_arguments_fail_clearly():
     with pytest.raises(UnknownTaskError, match="known tasks: cheetah_run"):
-        make_env("hopper_hop")
+        make_env("hopper_fly")  # hopper_hop is a suite task (not in the paper)
     bad = [
         (dict(variant="passive"), "variant"),
         (dict(render_quality="ultra"), "render_quality"),

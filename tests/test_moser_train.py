@@ -139,7 +139,7 @@ def test_a_run_directory_in_use_is_refused(tmp_path: Path, capsys):
 
 
 def test_bad_input_is_refused(tmp_path: Path, capsys):
-    assert train_main(["--task", "walker_run", "--preset", "smoke", "--run-dir", str(tmp_path / "a")]) == 2
+    assert train_main(["--task", "walker_fly", "--preset", "smoke", "--run-dir", str(tmp_path / "a")]) == 2
     assert "known tasks" in capsys.readouterr().err
     assert train_main(["--preset", "giant", "--run-dir", str(tmp_path / "b")]) == 2
     assert "paper, small, smoke" in capsys.readouterr().err

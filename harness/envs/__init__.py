@@ -5,8 +5,9 @@
     obs, info = env.reset()
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-Importing this package imports neither dm_control nor mujoco (make_env does), and sets
-MUJOCO_GL=egl unless the user already chose a backend. Conventions: docs/envs.md.
+Importing this package imports neither dm_control nor mujoco (make_env does), sets
+MUJOCO_GL=egl unless the user already chose a backend, and registers the gymnasium ids
+`moser/<Task>-<variant>-v0` (harness/envs/registration.py). Conventions: docs/envs.md.
 """
 from __future__ import annotations
 
@@ -17,7 +18,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 from harness.envs.tasks import TASKS, TaskSpec, UnknownTaskError, format_task_table, get_task  # noqa: E402
 
-__all__ = ["make_env", "TASKS", "TaskSpec", "UnknownTaskError", "get_task", "format_task_table"]
+from harness.envs.tasks import suite_task  # noqa: E402
+
+__all__ = ["make_env", "TASKS", "TaskSpec", "UnknownTaskError", "get_task", "suite_task", "format_task_table",
+           "env_id", "register_envs", "DictActions"]
 
 
 def make_env(task: str, variant: str = "active", seed: int = 0, *,
@@ -30,7 +34,8 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
              camera_pose: tuple[float, float, float] | None = None,
              bounds=None,
              d_min: float | None = None,
-             fovea=None):
+             fovea=None,
+             action_format: str = "flat"):
     """Build a camera env.
 
     task: a registry name (see TASKS / `reproduce list`) or a TaskSpec.
@@ -49,6 +54,9 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
     camera_pose: for "active", overrides the start pose; for "fixed" and "fovea", the view's pose.
     fovea: the "fovea" variant's harness.envs.fovea.FoveaSettings (or a dict of its fields); default
         SUGARL's DMC settings. Its obs_size replaces image_size.
+    action_format: "flat" (one Box: motor then sensory) or "dict" (active-gym's convention:
+        {"motor_action": Box, "sensory_action": Box}, for the active and fovea variants;
+        harness/envs/actions.py).
     Raises ValueError (UnknownTaskError for an unknown task) on bad arguments.
     """
     from harness.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
@@ -59,6 +67,13 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
         raise ValueError(f"render_quality must be one of {RENDER_QUALITIES}; got {render_quality!r}")
     if out_of_bounds not in OUT_OF_BOUNDS_MODES:
         raise ValueError(f"out_of_bounds must be one of {OUT_OF_BOUNDS_MODES}; got {out_of_bounds!r}")
+    from harness.envs.actions import ACTION_FORMATS
+
+    if action_format not in ACTION_FORMATS:
+        raise ValueError(f"action_format must be one of {ACTION_FORMATS}; got {action_format!r}")
+    if action_format == "dict" and variant not in ("active", "fovea"):
+        raise ValueError(f"action_format='dict' applies to the active and fovea variants (they have a sensory "
+                         f"action); got variant {variant!r}")
     if sensor_every is not None and (not isinstance(sensor_every, int) or isinstance(sensor_every, bool)
                                      or sensor_every < 1):
         raise ValueError(f"sensor_every (k) must be an int >= 1; got {sensor_every!r}")
@@ -70,10 +85,30 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
         settings = check_fovea(FoveaSettings(**fovea) if isinstance(fovea, dict) else (fovea or FoveaSettings()))
         base = CameraEnv(spec, "fixed", seed, render_quality=render_quality, image_size=settings.obs_size,
                          camera=camera, camera_pose=camera_pose)
-        return FovealEnv(base, settings)
-    if fovea is not None:
+        env = FovealEnv(base, settings)
+    elif fovea is not None:
         raise ValueError(f"fovea= applies to the 'fovea' variant; got variant {variant!r}")
-    return CameraEnv(spec, variant, seed, render_quality=render_quality, image_size=image_size,
-                     sensor_every=sensor_every, sensor_scale=sensor_scale,
-                     out_of_bounds=out_of_bounds, camera=camera, camera_pose=camera_pose, d_min=d_min,
-                     bounds=bounds)
+    else:
+        env = CameraEnv(spec, variant, seed, render_quality=render_quality, image_size=image_size,
+                        sensor_every=sensor_every, sensor_scale=sensor_scale,
+                        out_of_bounds=out_of_bounds, camera=camera, camera_pose=camera_pose, d_min=d_min,
+                        bounds=bounds)
+    if action_format == "dict":
+        from harness.envs.actions import DictActions
+
+        env = DictActions(env)
+    return env
+
+
+def __getattr__(name: str):
+    # DictActions needs gymnasium's wrappers; imported on first use.
+    if name == "DictActions":
+        from harness.envs.actions import DictActions
+
+        return DictActions
+    raise AttributeError(f"module 'harness.envs' has no attribute {name!r}")
+
+
+from harness.envs.registration import env_id, register_envs  # noqa: E402
+
+register_envs()

@@ -121,6 +121,15 @@ class CameraEnv(gym.Env):
     # ---- views and look-at -----------------------------------------------------------------
     def _resolve_lookat(self, lookat):
         if isinstance(lookat, str):
+            kind, _, name = lookat.rpartition(":")  # 'torso' is a geom; 'body:cart', 'com:torso'
+            self._lookat_kind = kind or "geom"
+            if kind in ("body", "com"):
+                if name not in {self._model.body(i).name for i in range(self._model.nbody)}:
+                    raise ValueError(f"{self.task.name}: look-at body {name!r} not in the model")
+                return self._model.body(name).id
+            if kind:
+                raise ValueError(f"{self.task.name}: lookat {lookat!r}: give a geom name, 'body:NAME', 'com:NAME' "
+                                 "or 3 numbers")
             if lookat not in self._geom_names():
                 raise ValueError(f"{self.task.name}: look-at geom {lookat!r} not in the model")
             return self._model.geom(lookat).id
@@ -137,7 +146,8 @@ class CameraEnv(gym.Env):
         """The current look-at point in world coordinates (tracks the geom, if the task has one)."""
         if self._lookat_geom is None:
             return self._lookat_xyz.copy()
-        return self._data.geom_xpos[self._lookat_geom].copy()
+        where = {"geom": self._data.geom_xpos, "body": self._data.xpos, "com": self._data.subtree_com}
+        return where[self._lookat_kind][self._lookat_geom].copy()
 
     def _camera_id(self, camera) -> int:
         names = [self._model.cam(i).name for i in range(self._model.ncam)]

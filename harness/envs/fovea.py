@@ -120,7 +120,8 @@ class FovealEnv(gym.Env):
             "camera": spaces.Box(0.0, 1.0, (3,), np.float32),
         })
         self.action_space = spaces.Box(-1.0, 1.0, (self.motor_dim + 2,), np.float32)
-        self.action_space.seed(base._seed)
+        self._seed = base._seed
+        self.action_space.seed(self._seed)
         self.loc = np.zeros(2, np.int64)
         self._frames: deque = deque(maxlen=settings.frame_stack)
         self._pvm: deque = deque(maxlen=settings.pvm_stack)
@@ -148,6 +149,7 @@ class FovealEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options=None):
         """Start an episode: the fovea at the top-left corner, empty frame stack and PVM."""
+        super().reset(seed=seed)  # gymnasium's np_random, as the API asks (the fovea itself draws nothing)
         obs, info = self.base.reset(seed=seed, options=options)
         if seed is not None:
             self.action_space.seed(int(seed))

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 
 Pose = tuple[float, float, float]
 Bounds = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
-# A lookat is either a geom name (tracked: the camera follows that geom's world position) or a
-# fixed world point (x, y, z).
+# A lookat is tracked or fixed: a geom name (the camera follows that geom's world position),
+# 'body:NAME' (a body's position), 'com:NAME' (the centre of mass of a body's subtree), or a fixed
+# world point (x, y, z).
 Lookat = str | tuple[float, float, float]
 # A view is an MJCF camera (index or name) or a free-camera pose (d, az, el) at the task's lookat.
 View = int | str | Pose
@@ -117,6 +118,7 @@ class TaskSpec:
     target_xy: tuple[float, float] | None = None  # Jaco: Duplo target position on the table
     notes: str = ""              # overrides of the paper's defaults, and why
     sources: str = field(default="", compare=False)
+    in_paper: bool = True        # False: a dm_control suite task the paper did not run (suite_task)
 
     def __post_init__(self) -> None:
         if self.suite not in SUITES:
@@ -203,14 +205,70 @@ _TASK_LIST = [
 TASKS: dict[str, TaskSpec] = {spec.name: spec for spec in _TASK_LIST}
 
 
+PAPER_DOMAINS = {spec.domain: spec.name for spec in _TASK_LIST if spec.suite == "dmc"}
+"""Suite domain -> the paper's task of it: another task of that domain takes its camera settings."""
+SUITE_OVERRIDES = ("lookat", "bounds", "start_pose", "sensor_every", "sensor_scale", "fixed_camera",
+                   "multiview_cameras")
+"""TaskSpec fields suite_task may be given (the camera's; the rest is the suite's own)."""
+
+
+def suite_task(name: str, **overrides) -> TaskSpec:
+    """A TaskSpec for any dm_control suite task '<domain>_<task>' that is not one of the paper's.
+
+    Another task of a paper domain (walker_run, quadruped_walk, ...) takes that paper task's camera
+    settings; any other takes the paper's DMC defaults (k=10, scale 1, start PAPER_START, box
+    PAPER_BOUNDS, fixed view camera 0, multiview cameras 0 and 1) and looks at what the task's own
+    tracking camera follows (harness/envs/suite.py). `overrides` replace SUITE_OVERRIDES fields.
+    Loads the task once (dm_control) and caches its facts. Raises UnknownTaskError listing the
+    valid names, ValueError for a bad override.
+    """
+    import dataclasses
+
+    from harness.envs.suite import suite_facts, suite_names
+
+    unknown = sorted(set(overrides) - set(SUITE_OVERRIDES))
+    if unknown:
+        raise ValueError(f"suite_task takes overrides of {', '.join(SUITE_OVERRIDES)}; got {', '.join(unknown)}")
+    if name in TASKS:
+        raise ValueError(f"{name} is one of the paper's tasks: get_task({name!r}) gives its registry entry")
+    if name not in suite_names():
+        raise UnknownTaskError(_unknown(name))
+    facts = suite_facts(name)
+    common = dict(name=name, domain=facts.domain, task=facts.task, suite="dmc", motor_dim=facts.motor_dim,
+                  control_steps=facts.control_steps, control_timestep=facts.control_timestep, in_paper=False)
+    paper = TASKS.get(PAPER_DOMAINS.get(facts.domain, ""))
+    if paper is not None:
+        spec = dataclasses.replace(paper, **common, notes=f"not in the paper; the camera settings of {paper.name}",
+                                   sources=f"{paper.name}'s: {paper.sources}")
+    else:
+        spec = TaskSpec(**common, sensor_every=10, sensor_scale=1.0, bounds=PAPER_BOUNDS, start_pose=PAPER_START,
+                        lookat=facts.lookat, fixed_camera=0, multiview_cameras=(0, 1) if facts.cameras > 1 else (0,),
+                        return_normaliser=float(facts.control_steps),  # suite rewards are <= 1 per control step
+                        notes=f"not in the paper; look-at: {facts.lookat_source}",
+                        sources="k=10, scale 1x, start, box: the paper's DMC settings (appendix Table 3, "
+                                "'Settings of camera parameters')")
+    return dataclasses.replace(spec, **overrides) if overrides else spec
+
+
+def _unknown(name) -> str:
+    from harness.envs.suite import suite_names
+
+    others = [n for n in suite_names() if n not in TASKS]
+    return (f"unknown task {name!r}; known tasks: {', '.join(TASKS)} (the paper's), and these dm_control suite "
+            f"tasks, not in the paper: {', '.join(others)}")
+
+
 def get_task(name: str) -> TaskSpec:
-    """The TaskSpec called `name`; raises UnknownTaskError (a KeyError and ValueError) listing known tasks."""
+    """The TaskSpec called `name`: a paper task of TASKS, else any dm_control suite task
+    (suite_task: imports dm_control); raises UnknownTaskError (a KeyError and ValueError) listing
+    the valid names."""
     if isinstance(name, TaskSpec):
         return name
-    try:
+    if isinstance(name, str) and name in TASKS:
         return TASKS[name]
-    except (KeyError, TypeError):
-        raise UnknownTaskError(f"unknown task {name!r}; known tasks: {', '.join(TASKS)}") from None
+    if not isinstance(name, str):
+        raise UnknownTaskError(f"unknown task {name!r}; a task is a name such as {', '.join(TASKS)}")
+    return suite_task(name)
 
 
 def _fmt_view(v: View) -> str:
@@ -221,20 +279,27 @@ def _fmt_scale(scale) -> str:
     return f"{scale:g}x" if not isinstance(scale, tuple) else "(" + ",".join(f"{x:g}" for x in scale) + ")"
 
 
-def format_task_table() -> str:
-    """A plain-text table of every registered task (printed by `reproduce list`)."""
+def format_task_table(specs=None) -> str:
+    """A plain-text table of tasks (default: the paper's, printed by `reproduce list`); a list of
+    specs with tasks not in the paper gets an "in paper" column."""
+    specs = list(TASKS.values()) if specs is None else list(specs)
+    marked = not all(s.in_paper for s in specs)
     head = ("task", "suite", "motor", "k", "scale", "start (d,az,el)", "d range", "lookat",
-            "agent steps", "fixed view", "multiview", "return max")
+            "agent steps", "fixed view", "multiview", "return max") + (("in paper",) if marked else ())
     rows = [head]
-    for s in TASKS.values():
+    for s in specs:
         look = s.lookat if isinstance(s.lookat, str) else _fmt_view(s.lookat)
         rows.append((s.name, s.suite, str(s.motor_dim), str(s.sensor_every), _fmt_scale(s.sensor_scale),
                      _fmt_view(s.start_pose), f"[{s.bounds[0][0]:g},{s.bounds[0][1]:g}]", look,
                      str(s.episode_steps), _fmt_view(s.fixed_camera),
-                     " + ".join(_fmt_view(v) for v in s.multiview_cameras), f"{s.return_normaliser:g}"))
+                     " + ".join(_fmt_view(v) for v in s.multiview_cameras), f"{s.return_normaliser:g}")
+                    + ((("yes" if s.in_paper else "no: not in the paper"),) if marked else ()))
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     lines.append("azimuth in [0,180], elevation in [-90,90] for every task; action repeat 2; "
                  "angles in degrees.")
+    if not marked:
+        lines.append("Any other dm_control suite task (<domain>_<task>, e.g. cartpole_swingup) is accepted too, "
+                     "not in the paper: `reproduce list suite` shows them.")
     return "\n".join(lines)
