@@ -107,6 +107,10 @@ class RunConfig:
     DreamerV2, MB-*) honour it; acting and intrinsic rewards run in fp32. Not in Table 3; the
     release runs fp32, DreamerV2's official code mixed precision."""
     log_every_episodes: int = 1
+    logger: str = "csv"
+    """Where the train and eval rows go besides the CSVs (which are always written and are the
+    source of truth): 'csv' (nowhere else) or 'tensorboard' (<run>/tensorboard/ event files: the
+    scalars, the camera pose, and the videos when save_video=true; the `tensorboard` extra)."""
     camera: CameraConfig = field(default_factory=CameraConfig)
 
     ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"camera.d_min": None}
@@ -132,7 +136,7 @@ class RunConfig:
 
 # Fields a resumed run may change without being refused: they extend or describe a run but do
 # not change what has been computed so far.
-RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video", "precision"})
+RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video", "precision", "logger"})
 
 PRECISIONS = ("auto", "fp32", "bf16")
 """Valid values of RunConfig.precision (and of MINE's precision)."""
@@ -276,6 +280,12 @@ def validate(cfg: RunConfig) -> None:
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:
             raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
     _validate_camera(cfg)
+    from harness.loggers import check_logger  # numpy only; tensorboard is looked for, not imported
+
+    try:
+        check_logger(cfg.logger)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
     try:
         cfg.check()
     except ConfigError:

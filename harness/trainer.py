@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from harness.config import RESUMABLE_CHANGES, RunConfig, config_diff, to_dict
+from harness.loggers import make_logger
 from harness.replay import rows_for_budget
 from harness.rundir import (CsvLog, atomic_savez, atomic_torch_save, atomic_write_csv, atomic_write_json, environment_info,
                           learning_math_history, read_csv, trim_csv)
@@ -136,6 +137,8 @@ class Trainer:
         self.train_columns = TRAIN_COLUMNS + [m for m in getattr(self.agent, "metrics", ()) if m not in TRAIN_COLUMNS]
         self.train_log = CsvLog(self.run_dir / "train.csv", self.train_columns)
         self.eval_log = CsvLog(self.run_dir / "eval.csv", EVAL_COLUMNS)
+        # Beside the CSVs (harness/loggers.py); a resumed run's logger drops what came after its checkpoint.
+        self.logger = make_logger(cfg.logger, self.run_dir, self.counters.env_steps if self.counters.evals else None)
 
     # ----- run directory ----------------------------------------------------------------------
     def _check_config(self) -> None:
@@ -284,6 +287,7 @@ class Trainer:
         row.update({k: v / n_train for k, v in train_stats.items()})
         row.update(sensory_stats)
         self.train_log.write(row)
+        self.logger.log_scalars("train", c.env_steps, row)
         if c.episodes % cfg.log_every_episodes == 0:
             eta = max(0, cfg.total_env_steps - c.env_steps) / max(1e-9, row["steps_per_s"])
             self._log(f"| train | step {c.env_steps:>8,} | ep {c.episodes:>4} | R {ep_return:8.1f} | "
@@ -334,6 +338,7 @@ class Trainer:
                "final_camera_d": final[0], "final_camera_az": final[1], "final_camera_el": final[2],
                "wall_s": time.time() - start_wall}
         self.eval_log.write(row)
+        self.logger.log_scalars("eval", c.env_steps, row)
         self._write_camera_path(path, c.env_steps)
         # eval_states.npz: the latest evaluation's first episode, to re-render from other poses.
         atomic_savez(self.run_dir / "eval_states.npz", state=np.asarray(states), action=np.asarray(actions, np.float32),
@@ -369,13 +374,14 @@ class Trainer:
         out.mkdir(exist_ok=True)
         big = [np.kron(f, np.ones((3, 3, 1), np.uint8)) for f in frames]  # 3x upscale for viewing
         imageio.mimsave(out / f"eval_{step:09d}.gif", big, duration=0.04)
+        self.logger.log_video("eval", step, frames)
 
     def last_eval(self) -> dict[str, Any]:
         rows = read_csv(self.run_dir / "eval.csv") if (self.run_dir / "eval.csv").exists() else []
         return rows[-1] if rows else {}
 
     def close(self) -> None:
-        for name in ("train_log", "eval_log"):
+        for name in ("train_log", "eval_log", "logger"):
             log = getattr(self, name, None)
             if log is not None:
                 log.close()

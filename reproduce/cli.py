@@ -45,7 +45,7 @@ def _usage() -> str:
     lines += ["", "experiments (reproduce <experiment> [--profile smoke|small|paper] [--dry-run] [--workers N] "
               "[--backend local|slurm] ...):"]
     lines += [f"  {e.name:<{width}}  {e.figure}: {e.description}" for e in EXPERIMENTS.values()]
-    lines += ["", "`reproduce <command> --help` shows a command's options."]
+    lines += ["", "`reproduce <command> --help` shows a command's options; `reproduce --version` the version."]
     return "\n".join(lines)
 
 
@@ -64,6 +64,11 @@ def one_line(err: BaseException) -> str:
 def _dispatch(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(_usage())
+        return 0
+    if argv[0] in ("--version", "-V"):
+        from reproduce import version
+
+        print(f"reproduce (moser-repro) {version()}")
         return 0
     name, rest = argv[0], argv[1:]
     from reproduce.experiments import EXPERIMENTS

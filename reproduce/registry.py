@@ -111,6 +111,21 @@ def method_config(name: str, preset: str = "paper", overrides=None, **top):
     return build_config(load(spec.config), load(spec.presets), preset, overrides, **top)
 
 
+def method_agent(name: str, cfg, env, device: str = "cpu", rng=None):
+    """The agent of method `name` for config `cfg` on `env` (make_env of the method's env_variant), built
+    as the trainer builds it: its replay sized for cfg's budget, its generator seeded with cfg.seed."""
+    import numpy as np
+    import torch
+
+    from harness.replay import rows_for_budget
+
+    task = env.unwrapped.task
+    capacity = min(cfg.replay_capacity, rows_for_budget(cfg.total_env_steps, task.episode_steps, task.action_repeat))
+    rng = np.random.default_rng(cfg.seed) if rng is None else rng
+    return load(get_method(name).agent)(cfg, env.unwrapped.motor_dim, tuple(env.observation_space["pixels"].shape),
+                                        capacity, torch.device(device), rng)
+
+
 # MOSER's ablations (Fig. 5a, Table 2): `reproduce ablation --remove <name>` applies the override.
 ABLATIONS: dict[str, tuple[str, str]] = {
     "vwm": ("model.condition=none", "w/o VWM: the decoder sees the latent only"),

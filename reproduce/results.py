@@ -16,7 +16,9 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -89,6 +91,45 @@ def read_run_csv(path: Path, source: str = "eval") -> pd.DataFrame | None:
     if out["step"].isna().any():
         raise ResultsError(f"{path}: empty 'step' in data row {int(out['step'].isna().idxmax()) + 1}")
     return out
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One run directory as read by read_run: its saved config and its two CSVs, every column."""
+
+    run_dir: Path
+    config: Any
+    """The method's config object when read_run was given the method, else the config.json dict."""
+    train: pd.DataFrame
+    eval: pd.DataFrame
+
+
+def read_run(run_dir: str | Path, method: str | None = None) -> RunRecord:
+    """A run directory's config.json (as `method`'s config class when given) and its train.csv and
+    eval.csv (empty frames before their first row); ResultsError naming the file that is missing or bad."""
+    import json
+
+    run_dir = Path(run_dir)
+    path = run_dir / "config.json"
+    if not path.exists():
+        raise ResultsError(f"{run_dir} is not a run directory (no config.json); `reproduce train --run-dir DIR` makes one")
+    try:
+        config = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ResultsError(f"{path} is not valid JSON ({err}); the run's `reproduce train` command rewrites it") from None
+    if method is not None:
+        from harness.config import from_dict
+        from reproduce.registry import get_method, load
+
+        config = from_dict(config, load(get_method(method).config))
+    frames = {}
+    for name in ("train", "eval"):
+        csv_path = run_dir / f"{name}.csv"
+        try:
+            frames[name] = pd.read_csv(csv_path) if csv_path.exists() and csv_path.stat().st_size else pd.DataFrame()
+        except (pd.errors.ParserError, UnicodeDecodeError) as err:
+            raise ResultsError(f"{csv_path} is not a readable CSV ({str(err).strip()})") from None
+    return RunRecord(run_dir, config, frames["train"], frames["eval"])
 
 
 def gather(experiment: str, runs: list[RunSpec], root: str = "runs") -> tuple[pd.DataFrame, list[str]]:

@@ -7,7 +7,7 @@ if [ ! -x .venv/bin/python ]; then "$PY" -m venv .venv; fi
 .venv/bin/python -m pip install -q --upgrade pip
 # torch first and pinned exactly, so the CPU wheel on disk is used instead of a CUDA download.
 .venv/bin/python -m pip install -q "torch==2.13.0" || .venv/bin/python -m pip install -q "torch>=2.13,<2.15"
-.venv/bin/python -m pip install -q -e ".[dev,plots,slurm]"
+.venv/bin/python -m pip install -q -e ".[dev,plots,slurm,tensorboard]"
 # Headless chromium for the report test (tests/test_report.py opens the HTML page in it); skipped,
 # with a note, where there is no apt-get or no root. The test skips itself without a browser.
 if ! command -v chromium >/dev/null 2>&1; then

@@ -122,3 +122,11 @@ def test_dict_actions_are_checked():
             make_env("reacher_easy", variant, action_format="dict")
     with pytest.raises(ValueError, match="action_format must be one of"):
         make_env("reacher_easy", action_format="tuple")
+
+
+def test_docs_list_every_id():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "envs.md").read_text()
+    for task, camel in CAMEL.items():
+        assert f"| {task} | `moser/{camel}-{{active,fixed,multiview,fovea}}-v0` |" in doc, task
