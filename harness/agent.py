@@ -37,6 +37,17 @@ class AgentContext:
     """The camera variant the agent acts in: active, fixed, multiview or fovea."""
 
 
+def context_for(cfg: Any, env: Any, device: Any, rng: np.random.Generator, env_variant: str = "active") -> AgentContext:
+    """The AgentContext of a run of `cfg` acting in `env` (a camera env, or a wrapper of one): its
+    replay sized for what the budget adds in whole episodes, capped at cfg.replay_capacity."""
+    from harness.replay import rows_for_budget
+
+    task = env.unwrapped.task
+    capacity = min(cfg.replay_capacity, rows_for_budget(cfg.total_env_steps, task.episode_steps, task.action_repeat))
+    return AgentContext(cfg, env.unwrapped.motor_dim, tuple(env.observation_space["pixels"].shape), capacity, device,
+                        rng, env_variant)
+
+
 @runtime_checkable
 class Agent(Protocol):
     """One method's acting, learning and checkpointing, as the trainer drives it."""

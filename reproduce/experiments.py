@@ -11,11 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from harness.envs.tasks import TASKS, suite_tasks
+from harness.envs.tasks import TASKS, paper_tasks
 from reproduce.registry import ABLATIONS, METHODS, SENSOR_FREQUENCIES, RunSpec
 
-DMC_TASKS = suite_tasks("dmc")
-JACO_TASKS = suite_tasks("jaco")
+DMC_TASKS = paper_tasks("dmc")
+JACO_TASKS = paper_tasks("jaco")
 TABLE1_METHODS = ("moser", "sugarl", "mb_free", "mf_joint", "mb_multiview", "mf_multiview")
 SEEDS = {"smoke": 1, "small": 2, "paper": 4}
 """Default seeds per profile (the paper: four)."""

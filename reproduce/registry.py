@@ -151,13 +151,28 @@ def method_config(name: str, preset: str = "paper", overrides=None, **top):
     return cfg
 
 
-def train_method(method: str, cfg, run_dir, quiet: bool = False) -> dict:
+def run_method(method: str, cfg, run_dir, quiet: bool = False) -> dict:
     """Train (or resume) one run of registered method `method` with config `cfg` in `run_dir`
     (harness.trainer.train with the method's builder and env variant); returns its last evaluation row."""
     from harness.trainer import train
 
     spec = get_method(method)
     return train(cfg, run_dir, quiet=quiet, make_agent=load(spec.agent), env_variant=spec.env_variant)
+
+
+def method_agent(name: str, cfg, env, device: str = "cpu", rng=None):
+    """The agent of method `name` for config `cfg` on `env` (make_env of the method's env_variant), built
+    as the trainer builds it (harness.agent.context_for): its replay sized for cfg's budget, its
+    generator seeded with cfg.seed."""
+    import numpy as np
+    import torch
+
+    from harness.agent import check_agent, context_for
+
+    spec = get_method(name)
+    rng = np.random.default_rng(cfg.seed) if rng is None else rng
+    builder = load(spec.agent)
+    return check_agent(builder(context_for(cfg, env, torch.device(device), rng, spec.env_variant)), builder)
 
 
 # MOSER's ablations (Fig. 5a, Table 2): `reproduce ablation --remove <name>` applies the override.

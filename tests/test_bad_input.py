@@ -19,7 +19,7 @@ FIXTURES = Path(__file__).resolve().parent / "fixtures" / "results"
 # {results}: a results folder (copies of the fixtures), {file}: a plain file, {tmp}: a scratch folder.
 CASES = [
     # ----- reproduce train: names, numbers, types, camera, config groups
-    (["train", "--task", "walker_run", "--preset", "smoke"], 2, "unknown task 'walker_run'"),
+    (["train", "--task", "walker_fly", "--preset", "smoke"], 2, "unknown task 'walker_fly'"),
     (["train", "--method", "dreamer"], 2, "unknown method 'dreamer'"),
     (["train", "--preset", "giant"], 2, "unknown preset 'giant'"),
     (["train", "--preset", "smoke", "--seed", "-3"], 2, "seed must be an integer >= 0, got -3"),

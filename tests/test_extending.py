@@ -99,7 +99,7 @@ def test_an_agent_missing_part_of_the_contract_is_refused_by_name(tmp_path):
 
 def test_a_new_task_registered_renders_steps_and_configures(monkeypatch):
     from harness.envs import TASKS, make_env
-    from harness.envs.tasks import PAPER_BOUNDS, TaskSpec, register_task, suite_tasks
+    from harness.envs.tasks import PAPER_BOUNDS, TaskSpec, register_task, paper_tasks
     from reproduce.registry import method_config
 
     monkeypatch.setattr("harness.envs.tasks.TASKS", dict(TASKS))  # registered for this test only
@@ -110,7 +110,7 @@ def test_a_new_task_registered_renders_steps_and_configures(monkeypatch):
         sensor_scale=1.0, bounds=PAPER_BOUNDS, start_pose=(6.0, 90.0, -20.0), lookat="torso", control_steps=1000,
         control_timestep=0.025, notes="a test task: walker stand, seen from far"))
     assert tasks_module.TASKS["walker_stand_far"] is spec
-    assert "walker_stand_far" not in suite_tasks("dmc")  # a new task joins no paper figure
+    assert "walker_stand_far" not in paper_tasks("dmc")  # a new task joins no paper figure
     with pytest.raises(ValueError, match="one of the paper's"):
         register_task(TaskSpec(**{**vars(spec), "name": "walker_walk"}))
     assert method_config("moser", "smoke", task="walker_stand_far").task == "walker_stand_far"

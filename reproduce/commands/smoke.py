@@ -20,14 +20,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--figure", default=None, help="default paper_figures/<preset>_moser_<task>.png")
     args = parser.parse_args(argv)
     from reproduce.figures.run_summary import plot_run
-    from reproduce.registry import RunSpec, method_config, train_method
+    from reproduce.registry import RunSpec, method_config, run_method
 
     cfg = method_config("moser", args.preset, task=args.task, seed=args.seed)
     from harness.envs import get_task
 
     get_task(cfg.task)
     run_dir = Path(RunSpec("moser", cfg.task, cfg.seed, args.preset).run_dir(args.runs))
-    result = train_method("moser", cfg, run_dir)
+    result = run_method("moser", cfg, run_dir)
     figure = Path(args.figure or f"paper_figures/{args.preset}_moser_{args.task}.png")
     plot_run(run_dir, figure, title=f"MOSER {args.preset} run: {args.task}, seed {args.seed}")
     print(f"final evaluation return {float(result.get('return', 'nan')):.1f}; figure {figure}; run {run_dir}")

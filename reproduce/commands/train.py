@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from reproduce.registry import METHODS, RunSpec, UnknownMethodError, method_config, train_method
+from reproduce.registry import METHODS, RunSpec, UnknownMethodError, method_config, run_method
 
 
 def parser() -> argparse.ArgumentParser:
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     from harness.trainer import ConfigMismatchError, RunBusyError, RunFailedError
 
     try:  # the trainer takes the run's lock itself: a sweep never trains this directory meanwhile
-        result = train_method(args.method, cfg, run_dir)
+        result = run_method(args.method, cfg, run_dir)
     except (ConfigMismatchError, RunFailedError, RunBusyError) as err:
         print(f"reproduce train: {err}", file=sys.stderr)
         return 3

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from harness.rundir import LOCK, RunDir, RunState
-from reproduce.registry import RunSpec, load, method_config, train_method
+from reproduce.registry import RunSpec, load, method_config, run_method
 
 BUSY = 75  # worker exit code (EX_TEMPFAIL): another process holds the run's lock
 DEFAULT_ROOT = "runs"  # RunSpec.run_dir()'s default root, used in RunSpec.depends and camera.from_run
@@ -77,7 +77,7 @@ def trained_env_steps(cfg) -> int:
 
 
 def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
-    """The job of one RunSpec: reproduce.registry.train_method on its method's config, in run.run_dir(root)."""
+    """The job of one RunSpec: reproduce.registry.run_method on its method's config, in run.run_dir(root)."""
     source = "camera.from_run="
     overrides = tuple(source + _reroot(o[len(source):], root) if o.startswith(source) else o for o in run.overrides)
     # camera.from_run is resolved when the run starts (its source may not be finished yet); the
@@ -96,7 +96,7 @@ def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[
     """Worker target of a RunSpec job: build the method's config and train (or resume) the run."""
     extra = [f"threads={threads}"] if threads else []  # a resumable change (moser.config.RESUMABLE_CHANGES)
     cfg = method_config(method, profile, [*overrides, *extra], task=task, seed=seed)
-    train_method(method, cfg, run_dir)
+    run_method(method, cfg, run_dir)
 
 
 def fig1_jobs(profile: str, seeds: int, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
