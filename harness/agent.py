@@ -40,10 +40,7 @@ class AgentContext:
 def context_for(cfg: Any, env: Any, device: Any, rng: np.random.Generator, env_variant: str = "active") -> AgentContext:
     """The AgentContext of a run of `cfg` acting in `env` (a camera env, or a wrapper of one): its
     replay sized for what the budget adds in whole episodes, capped at cfg.replay_capacity."""
-    from harness.replay import rows_for_budget
-
-    task = env.unwrapped.task
-    capacity = min(cfg.replay_capacity, rows_for_budget(cfg.total_env_steps, task.episode_steps, task.action_repeat))
+    capacity = min(cfg.replay_capacity, env.unwrapped.task.replay_rows(cfg.total_env_steps))
     return AgentContext(cfg, env.unwrapped.motor_dim, tuple(env.observation_space["pixels"].shape), capacity, device,
                         rng, env_variant)
 

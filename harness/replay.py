@@ -54,13 +54,6 @@ def _format_gib(n: float) -> str:
     return f"{n / 2**30:.2f} GiB"
 
 
-def rows_for_budget(total_env_steps: int, episode_steps: int, action_repeat: int) -> int:
-    """Rows a run of `total_env_steps` adds: every episode stores its reset frame plus one row per
-    agent step, and the trainer runs whole episodes until the budget is reached."""
-    episodes = -(-total_env_steps // (episode_steps * action_repeat))  # ceil
-    return episodes * (episode_steps + 1)
-
-
 class SequenceReplay:
     """A ring buffer of agent steps with uniform sequence sampling."""
 

@@ -23,7 +23,6 @@ import numpy as np
 import torch
 
 from harness.envs import make_env
-from harness.replay import rows_for_budget
 from reproduce.registry import METHODS, get_method, load, method_config
 
 
@@ -34,7 +33,7 @@ def build(method: str, preset: str, task: str, precision: str = "auto"):
     kwargs = {"render_quality": cfg.render_quality}
     env = make_env(task, spec.env_variant, seed=0, **kwargs)
     shape = tuple(env.observation_space["pixels"].shape)
-    capacity = min(rows_for_budget(20_000, env.task.episode_steps, env.task.action_repeat), cfg.replay_capacity)
+    capacity = min(env.task.replay_rows(20_000), cfg.replay_capacity)
     agent = load(spec.agent)(cfg, env.motor_dim, shape, capacity, torch.device("cpu"), np.random.default_rng(0))
     return cfg, env, agent
 

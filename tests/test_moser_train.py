@@ -14,7 +14,6 @@ import torch
 
 from harness.config import from_dict
 from moser.config import MoserConfig
-from harness.replay import rows_for_budget
 from moser.train import build_agent
 from harness.trainer import Trainer
 from reproduce.commands.train import main as train_main
@@ -108,12 +107,14 @@ def test_resume_restores_sensory_replay_optimisers_and_rng(reference_run: Path, 
 
 
 def test_replay_capacity_counts_every_episode_reset_row(reference_run: Path):
+    from harness.envs import get_task
+
     # Jaco at 1M env steps: 4000 episodes of 125 agent steps, each with its reset row.
-    assert rows_for_budget(1_000_000, 125, 2) == 4000 * 126
+    assert get_task("jaco_reach_top_left").replay_rows(1_000_000) == 4000 * 126
     # The smoke run: 1200 env steps of 500-step walker episodes run two whole episodes.
-    assert rows_for_budget(1200, 500, 2) == 2 * 501
+    assert get_task("walker_walk").replay_rows(1200) == 2 * 501
     rows = torch.load(reference_run / "checkpoint.pt", weights_only=False)["agent"]["replay_rows"]
-    assert rows == rows_for_budget(1200, 500, 2)
+    assert rows == 2 * 501
 
 
 def test_changed_config_is_refused(reference_run: Path, capsys):

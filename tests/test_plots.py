@@ -326,7 +326,7 @@ def _boxes(fig):
     return ([leg.get_window_extent(renderer) for leg in legends], [ax.get_window_extent(renderer) for ax in fig.axes])
 
 
-@pytest.mark.parametrize("name", sorted(set(plots.DRAWERS) - {"table1", "table2"}))
+@pytest.mark.parametrize("name", sorted(set(plots.drawers()) - {"table1", "table2"}))
 def test_legends_sit_below_the_panels_at_paper_layout(name, paper_results, kept_figures, tmp_path):
     """No legend box overlaps any panel (the data area), so no legend hides a curve or a bar."""
     plots.draw(name, plots.load_frame(name, paper_results), tmp_path, Options(reps=20, quiet=True))

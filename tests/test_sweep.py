@@ -185,6 +185,8 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
         {"method": "moser", "preset": "smoke", "training_loop_env_steps_per_s": rate}]}))
     (bench / "moser_gpu.json").write_text(json.dumps({"results": [
         {"preset": "smoke", "training_loop_env_steps_per_s": 4 * rate}]}))
+    (bench / "replay_compression.json").write_text(json.dumps({"summary": {"npz-zlib-6": {
+        "bytes_per_step_by_task": {"walker_walk": 1000.0}}}}))
     code = ("import sys; from reproduce.cli import main; rc = main(sys.argv[1:]); "
             "bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]; assert not bad, bad; sys.exit(rc)")
     out = subprocess.run([sys.executable, "-c", code, *SWEEP, "--dry-run", "--bench", str(bench), "--workers", "2"],
@@ -194,7 +196,11 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
     # 1,200 env steps of budget train two whole 1,000-step walker episodes: the plan says 2,000 a run.
     assert "2 runs (0 done, 2 to do)" in text and "env steps: 4,000 in total, 4,000 to do" in text
     moser = next(line for line in text.splitlines() if line.strip().startswith("moser "))
-    assert f"{2000 / rate / 3600:.3g}" in moser and f"{2000 / (4 * rate) / 3600:.3g}" in moser
+    # moser: 1 run of 2,000 env steps at 50 steps/s = 40 s = 0.0111 h on the CPU; at 200/s on the GPU 0.0028 h.
+    assert moser.split()[-2:] == ["0.011", "0.003"], moser
+    # 1,002 replay rows a run (two episodes of 500 steps and their reset rows) at 1,000 bytes a row,
+    # doubled for mf_multiview's two views: 1.002 + 2.004 MB.
+    assert "disk: replays 3.01 MB when every run has ended" in text
     mf = next(line for line in text.splitlines() if line.strip().startswith("mf_multiview"))
     assert mf.count("no benchmark") == 2
     assert "local, 2 worker(s) x 1 torch thread(s)" in text and not (tmp_path / "runs").exists()

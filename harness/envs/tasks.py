@@ -145,6 +145,12 @@ class TaskSpec:
         episode = self.episode_steps * self.action_repeat
         return -(-int(total_env_steps) // episode) * episode
 
+    def replay_rows(self, total_env_steps: int) -> int:
+        """Replay rows a run with budget `total_env_steps` adds: every episode stores its reset frame
+        plus one row per agent step, and the trainer runs whole episodes until the budget is reached."""
+        episodes = self.trained_env_steps(total_env_steps) // (self.episode_steps * self.action_repeat)
+        return episodes * (self.episode_steps + 1)
+
     @property
     def tracks_geom(self) -> bool:
         """True when the camera follows a geom; False for a fixed world look-at point."""

@@ -1,5 +1,6 @@
-"""The dry run's projection of a sweep: runs done and to do, env steps, and the CPU and GPU hours
-the runs to do take, from the benchmark JSONs of scripts/bench_*.py (results/bench/). Torch-free."""
+"""The dry run's projection of a sweep: runs done and to do, env steps, the CPU and GPU hours the
+runs to do take (from the benchmark JSONs of scripts/bench_*.py in results/bench/) and the disk their
+replays take (from scripts/bench_replay.py's measured bytes per agent step). Torch-free."""
 from __future__ import annotations
 
 import json
@@ -7,6 +8,11 @@ from collections import defaultdict
 from pathlib import Path
 
 from reproduce.sweep.jobs import Job, RunState
+
+REPLAY_BENCH = "replay_compression.json"
+REPLAY_FORMAT = "npz-zlib-6"
+"""The chunk format harness/replay.py writes (np.savez_compressed), as scripts/bench_replay.py names it."""
+
 
 def load_benchmarks(bench_dir: str | Path) -> dict[tuple[str, str, str], tuple[float, str]]:
     """(method, preset, 'cpu'|'gpu') -> (training-loop env steps per second, source file) from the
@@ -32,7 +38,41 @@ def _hours(steps: int, rate: tuple[float, str] | None) -> float | None:
 
 
 def _fmt_h(h: float | None) -> str:
-    return "no benchmark" if h is None else f"{h:.3g}"
+    """Hours for people: '47,800', '12.5', '0.011' (no exponents)."""
+    if h is None:
+        return "no benchmark"
+    return f"{h:,.0f}" if h >= 100 else f"{h:.1f}" if h >= 0.1 else f"{h:.3f}"
+
+
+def fmt_bytes(n: float) -> str:
+    """Bytes for people: '590 MB', '6.1 GB', '1.2 TB' (decimal units)."""
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def replay_bytes_per_step(bench_dir: str | Path) -> dict[str, float]:
+    """task -> measured bytes per agent step of a replay chunk in the format harness/replay.py writes
+    (3-channel 64x64 frames; empty when results/bench/replay_compression.json is absent)."""
+    try:
+        summary = json.loads((Path(bench_dir) / REPLAY_BENCH).read_text())["summary"][REPLAY_FORMAT]
+        return {task: float(n) for task, n in summary["bytes_per_step_by_task"].items()}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
+def replay_disk(job: Job, per_step: dict[str, float]) -> float | None:
+    """Bytes the replay of `job` takes on disk when it ends (None when its task was not measured):
+    its agent steps (a reset row per episode included) times the task's measured bytes per step,
+    doubled for the two stacked views of the multiview methods."""
+    from harness.envs.tasks import TASKS
+
+    task = dict(job.kwargs).get("task")
+    if not job.budget or task not in per_step or task not in TASKS:
+        return None
+    rows = TASKS[task].replay_rows(job.budget)
+    return rows * per_step[task] * (2 if "multiview" in job.method else 1)
 
 
 def format_plan(title: str, jobs: list[Job], states: list[RunState], bench_dir: str | Path, backend: str) -> str:
@@ -65,9 +105,17 @@ def format_plan(title: str, jobs: list[Job], states: list[RunState], bench_dir: 
                     sums[kind][0] += h
             lines.append(f"  {method:<13} {profile:<8} {len(group):>5} {steps:>12,} {cells['cpu']:>13} {cells['gpu']:>13}")
         n = sum(len(g) for g in groups.values())
-        tot = {k: "no benchmark" if v[1] == n else f"{v[0]:.3g}" + (f" (+{v[1]} runs with no benchmark)" if v[1] else "")
+        tot = {k: "no benchmark" if v[1] == n else _fmt_h(v[0]) + (f" (+{v[1]} runs with no benchmark)" if v[1] else "")
                for k, v in sums.items()}
         lines.append(f"  total CPU hours {tot['cpu']}; GPU hours {tot['gpu']}")
+    per_step = replay_bytes_per_step(bench_dir)
+    disks = [replay_disk(j, per_step) for j in jobs if j.budget]
+    if disks and per_step:
+        known = [d for d in disks if d is not None]
+        unknown = f" (+{len(disks) - len(known)} runs of unmeasured tasks)" if len(known) < len(disks) else ""
+        lines.append(f"disk: replays {fmt_bytes(sum(known))} when every run has ended{unknown} (compressed chunks, "
+                     f"bytes per agent step measured per task: {bench_dir}/{REPLAY_BENCH}); checkpoints add two model "
+                     "copies per run (about 10-25 MB each at `small`, measured; not projected at `paper`)")
     lines.append(f"backend: {backend}")
     for j, s in zip(jobs, states):
         progress = f"{s.step:,} / {s.budget:,}" if s.budget else ""
