@@ -27,7 +27,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
-from reproduce.registry import ABLATIONS
+from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS
 from reproduce.sweep.jobs import Job, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
 from reproduce.sweep.projection import format_plan
 
@@ -158,6 +158,8 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         backend = (f"local, {args.workers} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
+        if args.profile in PROFILE_COSTS:
+            print(f"profile {args.profile}: {PROFILE_COSTS[args.profile]}")
         return 0
     from reproduce.results.collect import check_writable
 
