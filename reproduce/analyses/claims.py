@@ -377,8 +377,9 @@ def fig1_judge(results: Path):
 # ----------------------------------------------------------------------------- the claims
 def paper_numbers(table: str, labels: tuple[str, ...], tasks) -> str:
     """The paper's mean returns of `labels` on `tasks` (results/paper_tables.csv: appendix Tables 1-2)."""
-    path = Path(__file__).resolve().parents[1] / "results" / "paper_tables.csv"
-    ref = pd.read_csv(path)
+    from reproduce.figures.common import PAPER_TABLES
+
+    ref = pd.read_csv(PAPER_TABLES)
     ref = ref[(ref["table"] == table) & ref["method"].isin(labels)]
     parts = []
     for task in tasks:
