@@ -127,24 +127,25 @@ def _fmt(value: Any) -> Any:
 def trim_csv(path: str | Path, max_step: int, step_column: str = "step") -> int:
     """Keep the header and the complete rows with step <= max_step; return rows kept.
 
-    A row cut short by a kill (wrong field count or unparsable step) is dropped too.
+    A row cut short by a kill (wrong field count or unparsable step) is dropped too. Lines keep
+    their endings, and a file that loses no row is left as it is (a rerun of a finished run
+    rewrites nothing).
     """
     path = Path(path)
     if not path.exists():
         return 0
-    with open(path, newline="") as fh:
-        lines = fh.read().splitlines()
+    lines = path.read_bytes().decode().splitlines(keepends=True)
     if not lines:
         path.unlink()
         return 0
-    header = next(csv.reader([lines[0]]))
+    header = next(csv.reader([lines[0].rstrip("\r\n")]))
     if step_column not in header:
         raise ValueError(f"{path}: no {step_column!r} column in header {header}; the file is not a run log")
     col = header.index(step_column)
     kept = [lines[0]]
     for line in lines[1:]:
-        fields = next(csv.reader([line]), [])
-        if len(fields) != len(header):
+        fields = next(csv.reader([line.rstrip("\r\n")]), [])
+        if len(fields) != len(header) or not line.endswith("\n"):  # a row cut short has no line end
             continue
         try:
             step = int(float(fields[col]))
@@ -152,7 +153,10 @@ def trim_csv(path: str | Path, max_step: int, step_column: str = "step") -> int:
             continue
         if step <= max_step:
             kept.append(line)
-    atomic_write_bytes(path, ("\n".join(kept) + "\n").encode())
+    if len(kept) < len(lines) or not lines[0].endswith("\n"):
+        ending = "\r\n" if lines[0].endswith("\r\n") else "\n"
+        kept[0] = kept[0] if kept[0].endswith("\n") else kept[0] + ending
+        atomic_write_bytes(path, "".join(kept).encode())
     return len(kept) - 1
 
 

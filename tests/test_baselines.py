@@ -136,14 +136,18 @@ def test_train_csv_widens_for_newly_declared_metrics_and_refuses_undeclared_ones
 
 
 def test_a_run_that_failed_at_start_can_be_retried_with_the_corrected_command(tmp_path: Path, capsys):
-    """`--method drq camera.d_min=1` fails before training (a fixed view has no distance floor); the
-    corrected command then trains in the same directory instead of being refused as a config change."""
+    """`--method drq camera.d_min=1` is refused by the config (a fixed view has no distance floor), so
+    nothing is written; a directory a run left before its first checkpoint may be taken over by the
+    corrected command instead of being refused as a config change."""
     from reproduce.cli import main as cli_main
 
     run = tmp_path / "run"
     assert cli_main(["train", "--method", "drq", "--preset", "smoke", "camera.d_min=1", "--run-dir", str(run)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("reproduce train: error:") and "d_min" in err[0]
+    assert len(err) == 1 and err[0].startswith("reproduce train:") and "a fixed view has none" in err[0]
+    assert not run.exists()  # refused before anything was written
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"task": "walker_walk", "camera": {"d_min": 1.0}}))  # as a start-up failure leaves it
     from harness.trainer import check_run_config
 
     check_run_config(run, method_config("drq", "smoke"))  # no checkpoint yet: the new config may take the directory over

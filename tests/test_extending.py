@@ -119,10 +119,10 @@ def test_a_new_task_registered_renders_steps_and_configures(monkeypatch):
         obs, info = env.reset(seed=0)
         assert obs["pixels"].shape == (3, 64, 64) and tuple(info["camera_pose"]) == (6.0, 90.0, -20.0)
         action = np.zeros(env.action_space.shape, np.float32)
-        action[-3] = 1.0  # one sensory step closer: d 6 -> 5 (scale 1) once k=5 steps have passed
+        action[-3] = 1.0  # one sensory step of +1 distance (scale 1): d 6 -> 7, applied once in k=5 steps
         for _ in range(5):
             obs, *_ , info = env.step(action)
-        assert info["camera_pose"][0] == pytest.approx(5.0)
+        assert info["camera_pose"][0] == pytest.approx(7.0)
     finally:
         env.close()
 
@@ -142,8 +142,8 @@ def test_a_new_experiment_registered_plans_and_draws(monkeypatch, tmp_path, caps
     from reproduce.figures import draw as plots
     from reproduce.experiments import Cell, ExperimentSpec, register_experiment
 
-    monkeypatch.setattr(experiments, "EXPERIMENTS", dict(experiments.EXPERIMENTS))
-    monkeypatch.setattr(plots, "EXPERIMENTS", experiments.EXPERIMENTS)
+    monkeypatch.setitem(experiments.EXPERIMENTS, "toy_exp", None)  # the key is removed again after the test
+    del experiments.EXPERIMENTS["toy_exp"]
     register_experiment(ExperimentSpec("toy_exp", "Toy", "MOSER and DrQ on reacher_easy",
                                        cells=(Cell(("moser", "drq"), ("reacher_easy",)),), drawer="test_extending:draw_toy",
                                        paper="no counterpart: the how-to's example"))

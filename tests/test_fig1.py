@@ -155,7 +155,9 @@ def test_plot_stage_needs_neither_torch_nor_mujoco_and_keeps_the_csv(tmp_path):
             f"rc = fig1.main(['--stage', 'plot', '--profile', 'small', '--out', r'{tmp_path}', "
             f"'--figures', r'{tmp_path / 'figs'}']); "
             "assert rc == 0, rc; "
-            "bad = [m for m in ('torch', 'mujoco', 'gymnasium') if m in sys.modules]; assert not bad, bad")
+            # gymnasium's core may load (harness.envs registers its ids with it), never a simulator
+            "bad = [m for m in ('torch', 'mujoco', 'dm_control', 'gymnasium.envs.mujoco') if m in sys.modules]; "
+            "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
     assert (tmp_path / "figs" / "fig1.png").exists()
     # A sweep into a folder whose runs are gone keeps the CSV's rows.

@@ -79,14 +79,20 @@ def test_kept_columns_are_the_trainers():
     ("step,reward\n0,1\n", ["lacks the column", "return"]),
     ("step,return\n0,abc\n", ["non-number", "'abc'", "row 1"]),
 ])
-def test_malformed_run_csv_names_the_file(tmp_path, text, words):
+def test_malformed_run_csv_names_the_file(tmp_path, text, words, capsys):
+    """A run CSV that cannot be read is named with what is wrong; the other runs are collected (and,
+    with no earlier results file, the broken run has no rows to keep)."""
+    import pandas as pd
+
     shutil.copytree(RUNDIRS, tmp_path / "rundirs")
     bad = tmp_path / "rundirs/moser/cheetah_run/smoke/default/seed1/eval.csv"
     bad.write_text(text)
-    with pytest.raises(ResultsError) as err:
-        collect("fig3", RUNS, root=str(tmp_path / "rundirs"), out=str(tmp_path / "out"))
-    assert str(bad) in str(err.value) and all(w in str(err.value) for w in words), err.value
-    assert not (tmp_path / "out" / "fig3.csv").exists()
+    path = collect("fig3", RUNS, root=str(tmp_path / "rundirs"), out=str(tmp_path / "out"))
+    err = capsys.readouterr().err
+    assert str(bad) in err and all(w in err for w in words), err
+    tidy = pd.read_csv(path)
+    broken = (tidy["method"] == "moser") & (tidy["task"] == "cheetah_run") & (tidy["seed"] == 1)
+    assert not broken.any() and len(tidy) > 0
 
 
 # ----- every experiment drawn, without torch ----------------------------------------------------
