@@ -55,7 +55,7 @@ def _usage() -> str:
     lines += [f"  {name:<{width}}  {text}" for name, (_, text) in COMMANDS.items()]
     lines += ["", "experiments (reproduce <experiment> [--profile smoke|small|paper] [--dry-run] [--workers N] "
               "[--backend local|slurm] ...):"]
-    lines += [f"  {e.name:<{width}}  {e.figure}: {e.description}" for e in EXPERIMENTS.values()]
+    lines += [f"  {e.name:<{width}}  {e.figure}: {e.description}" for e in EXPERIMENTS.values() if e.name not in COMMANDS]
     lines += ["", "`reproduce <command> --help` shows a command's options; `reproduce --version` the version."]
     return "\n".join(lines)
 

@@ -65,6 +65,12 @@ class ExperimentSpec:
     """The paper's side in the report: what its figure shows (captions quoted where short)."""
     paper_numbers: tuple[str, tuple[str, ...] | None] | None = None
     """(appendix table, its tasks or None for all) whose published numbers the report shows beside ours."""
+    kind: str = "runs"
+    """'runs': trainer runs from its cells, collected into results/<name>.csv and drawn by `drawer`.
+    'jobs': its own units of work from `jobs` (Fig. 1's MINE pipeline), run and drawn by its own
+    command `reproduce <name>`, which writes <figures>/<name>.png and results/<name>.csv itself."""
+    jobs: str = ""
+    """kind 'jobs': 'module:function(profile, seeds=None, viewpoints=None, out=...) -> list[Job]'."""
 
 
 _ABLATION_VARIANTS = tuple((f"-{name}", (override,)) for name, (override, _) in ABLATIONS.items())
@@ -82,6 +88,10 @@ CAMERA_VARIANTS: tuple[Variant, ...] = (
 """The variants of camera_variants (docs/viewpoints.md)."""
 
 EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
+    ExperimentSpec("fig1", "Fig. 1 (appendix D.1)", "MINE estimate of I(image; state) per Walker2d viewpoint against "
+                   "the return of a policy trained there", kind="jobs", jobs="reproduce.sweep.jobs:fig1_jobs",
+                   paper="Fig. 1 / appendix D.1: the mutual information between image and state differs across "
+                         "viewpoints and tracks the return of a policy trained from each viewpoint."),
     ExperimentSpec("fig3", "Fig. 3", "DMC learning curves: MOSER and the five baselines on four tasks",
                    cells=(Cell(TABLE1_METHODS, DMC_TASKS),),
                    drawer="reproduce.figures.curves:fig3",
@@ -159,6 +169,8 @@ def register_experiment(spec: ExperimentSpec, replace: bool = False) -> Experime
         _check(cell.methods, METHODS, "method")
         _check(cell.tasks, tuple(TASKS), "task")
     _check(spec.reads, EXPERIMENTS, "experiment")
+    if spec.kind not in ("runs", "jobs") or (spec.kind == "jobs") != bool(spec.jobs):
+        raise ExperimentError(f"experiment {spec.name!r}: kind must be 'runs' (cells) or 'jobs' (with a jobs target)")
     if spec.source not in ("eval", "train"):
         raise ExperimentError(f"experiment {spec.name!r}: source must be 'eval' or 'train', got {spec.source!r}")
     if spec.name in EXPERIMENTS and not replace and EXPERIMENTS[spec.name] != spec:

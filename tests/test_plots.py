@@ -19,7 +19,7 @@ from reproduce.commands.plot import main as plot_command
 from reproduce.figures import draw as plots
 from reproduce.experiments import EXPERIMENTS
 from reproduce.figures import aggregates, bars
-from reproduce.figures.common import Options
+from reproduce.figures.common import Options, PlotError
 from reproduce.registry import RunSpec
 from reproduce.results.collect import KEY_COLUMNS, VALUE_COLUMNS, ResultsError, collect, read_results
 
@@ -91,7 +91,12 @@ def test_malformed_run_csv_names_the_file(tmp_path, text, words):
 
 # ----- every experiment drawn, without torch ----------------------------------------------------
 def test_every_experiment_has_a_drawer():
-    assert set(plots.drawers()) == set(EXPERIMENTS)
+    """Every experiment of trainer runs is drawn from its CSV; one with its own jobs (Fig. 1) by its
+    own command, which `reproduce plot` names."""
+    own = {name for name, e in EXPERIMENTS.items() if e.kind == "jobs"}
+    assert own == {"fig1"} and set(plots.drawers()) == set(EXPERIMENTS) - own
+    with pytest.raises(PlotError, match="drawn by its own command: `reproduce fig1`"):
+        plots.draw("fig1", pd.DataFrame())
 
 
 def test_plot_every_experiment_from_csv_alone(tmp_path):

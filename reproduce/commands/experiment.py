@@ -27,7 +27,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
-from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS
+from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS, load
 from reproduce.sweep.jobs import Job, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
 from reproduce.sweep.projection import format_plan
 
@@ -189,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     if name not in EXPERIMENTS:
         return _error("reproduce", ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}"))
     exp = EXPERIMENTS[name]
+    if exp.kind == "jobs":  # reached only for a registered one without a command of its own
+        return _error(prog, ExperimentError(f"{name} runs its own jobs ({exp.jobs}); register a command for it "
+                                            "(reproduce.cli.register_command)"))
     p = argparse.ArgumentParser(prog=prog, description=f"{exp.figure}: {exp.description}.\n\n{__doc__}",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     selection_options(p)
@@ -288,22 +291,20 @@ def status_main(argv: list[str] | None = None) -> int:
     """`reproduce status [<experiment>]`: each run done / running / stopped / failed / not started."""
     p = argparse.ArgumentParser(prog="reproduce status", description=status_main.__doc__)
     p.add_argument("experiment", nargs="?", default=None,
-                   help=f"fig1, one of {', '.join(EXPERIMENTS)}, or ablation-<part>; default: every run under --runs")
+                   help=f"one of {', '.join(EXPERIMENTS)}, or ablation-<part>; default: every run under --runs")
     selection_options(p)
-    p.add_argument("--out", default="results", help="fig1 only: its results folder (default results)")
+    p.add_argument("--out", default="results", help="experiments with their own jobs (fig1): their results folder "
+                   "(default results)")
     args = p.parse_args(argv)
     try:
         if args.experiment is None:
             jobs, title = _scan(args.runs), f"every run under {args.runs}/"
-        elif args.experiment == "fig1":
-            from reproduce.fig1 import pipeline as fig1
-
-            try:
-                seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
-                jobs = fig1_jobs(args.profile, seeds, None, args.out)
+        elif args.experiment in EXPERIMENTS and EXPERIMENTS[args.experiment].kind == "jobs":
+            try:  # its own units of work (Fig. 1: teacher, then a run per viewpoint and seed)
+                jobs = load(EXPERIMENTS[args.experiment].jobs)(args.profile, args.seeds, None, args.out)
             except ValueError as err:
                 raise ExperimentError(str(err)) from None
-            title = f"fig1, profile {args.profile}"
+            title = f"{args.experiment}, profile {args.profile}"
         else:
             name = args.experiment
             part = name.removeprefix("ablation-") if name.startswith("ablation-") else None

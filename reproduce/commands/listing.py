@@ -22,10 +22,9 @@ def format_registry() -> str:
     for name, text in PROFILES.items():
         lines.append(f"  {name:<10} {text}")
     lines.append("experiments (reproduce <name> [--profile ...] [--dry-run]; reproduce status <name>):")
-    lines.append(f"  {'fig1':<10} {'Fig. 1 (appendix D.1)':<22} MINE estimate of I(image; state) per Walker2d viewpoint "
-                 "against the return of a policy trained there (its own pipeline: reproduce fig1)")
     for e in EXPERIMENTS.values():
-        lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}")
+        own = f" (its own pipeline: reproduce {e.name})" if e.kind == "jobs" else ""
+        lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}{own}")
     return "\n".join(lines)
 
 

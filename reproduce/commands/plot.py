@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import Options, PlotError
 from reproduce.figures.draw import draw, drawers, load_frame
 from reproduce.results.collect import ResultsError, check_writable
@@ -27,7 +28,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="np.random seed set before every bootstrap (default 0)")
     args = parser.parse_args(argv)
     if args.experiment not in drawers():
-        print(f"reproduce plot: unknown experiment {args.experiment!r}; valid: {', '.join(drawers())}", file=sys.stderr)
+        spec = EXPERIMENTS.get(args.experiment)
+        why = (f"{args.experiment} is drawn by its own command, `reproduce {args.experiment}`" if spec and spec.kind == "jobs"
+               else f"unknown experiment {args.experiment!r}")
+        print(f"reproduce plot: {why}; `reproduce plot` draws: {', '.join(drawers())}", file=sys.stderr)
         return 2
     if args.reps < 1:
         print("reproduce plot: --reps must be >= 1", file=sys.stderr)

@@ -23,14 +23,9 @@ from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, 
 from reproduce.figures.draw import draw, load_frame
 from reproduce.results.collect import MissingResultsError, ResultsError
 
-FIG1_TITLE = "Fig. 1 (appendix D.1): MINE estimate of I(image; state) per Walker2d viewpoint (reproduce fig1)"
-FIG1_PAPER = ("Fig. 1 / appendix D.1: the mutual information between image and state differs across viewpoints and "
-              "tracks the return of a policy trained from each viewpoint.")
-
-
 def paper_caption(name: str) -> str:
-    """The paper's side of a section: its experiment spec's caption (Fig. 1's own pipeline: FIG1_PAPER)."""
-    return FIG1_PAPER if name == "fig1" else (EXPERIMENTS[name].paper if name in EXPERIMENTS else "")
+    """The paper's side of a section: its experiment spec's caption."""
+    return EXPERIMENTS[name].paper if name in EXPERIMENTS else ""
 
 
 CHECK_JS = """<script>
@@ -159,14 +154,14 @@ def viewmap_section(results: Path, page_dir: Path) -> tuple[str, str]:
 
 def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[str, str]:
     """(status, HTML) of one experiment: status 'ok', 'missing' or 'error'."""
-    spec = EXPERIMENTS.get(name)
-    title = f"{spec.figure}: {spec.description}" if spec else FIG1_TITLE
+    spec = EXPERIMENTS[name]
+    title = f"{spec.figure}: {spec.description}" + (f" (reproduce {name})" if spec.kind == "jobs" else "")
     try:
-        if name == "fig1":  # drawn by `reproduce fig1` itself (MINE), not from a sweep's CSV
-            png = page_dir / "fig1.png"
+        if spec.kind == "jobs":  # drawn by its own command (Fig. 1: MINE), not from a sweep's CSV
+            png = page_dir / f"{name}.png"
             if not png.exists():
                 raise MissingResultsError(f"{png} does not exist")
-            paths = [png, *(p for p in [page_dir / "fig1.pdf", results / "fig1.csv"] if p.exists())]
+            paths = [png, *(p for p in [page_dir / f"{name}.pdf", results / f"{name}.csv"] if p.exists())]
             status, ours = "ok", _ours(paths, page_dir)
         else:
             status, ours = "ok", _by_profile(name, load_frame(name, results=results), page_dir, opts)
@@ -208,7 +203,7 @@ def build(results: str | Path = "results", out: str | Path = "paper_figures/repo
     statuses, sections = {}, []
     statuses["claims"], text = claims_section(results)
     sections.append(text)
-    for name in ["fig1", *EXPERIMENTS]:
+    for name in EXPERIMENTS:
         statuses[name], text = section(name, results, out.parent, opts)
         sections.append(text)
     statuses["viewmap"], text = viewmap_section(results, out.parent)

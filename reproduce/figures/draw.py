@@ -47,6 +47,9 @@ def load_frame(name: str, source: str | Path | None = None, results: str | Path 
 def draw(name: str, frame: pd.DataFrame, out: str | Path = "paper_figures", opts=None) -> list[Path]:
     """Draw experiment `name` from `frame` into folder `out`; returns the files written."""
     drawn = drawers()
+    spec = EXPERIMENTS.get(name)
+    if spec is not None and spec.kind == "jobs":
+        raise PlotError(f"{name} is drawn by its own command: `reproduce {name}` (it skips finished runs and redraws)")
     if name not in drawn:
         raise PlotError(f"no figure or table is drawn for experiment {name!r}; drawn: {', '.join(drawn)}")
     return load(drawn[name])(canonical_order(frame), Path(out), opts or Options())

@@ -99,9 +99,12 @@ def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[
     run_method(method, cfg, run_dir)
 
 
-def fig1_jobs(profile: str, seeds: int, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
-    """Fig. 1 as jobs: its cached state teacher first, then one job per (viewpoint, seed) that depends on it."""
+def fig1_jobs(profile: str, seeds: int | None = None, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
+    """Fig. 1 as jobs: its cached state teacher first, then one job per (viewpoint, seed) that depends on it.
+    seeds None: the Fig. 1 profile's own."""
     from reproduce.fig1 import pipeline as fig1
+
+    seeds = fig1.get_profile(profile).seeds if seeds is None else seeds
 
     teacher = str(fig1.teacher_dir(Path(out), profile))
     meta = Path(teacher) / "teacher.json"
