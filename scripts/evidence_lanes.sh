@@ -24,6 +24,10 @@ run_dir() { echo "$RUNS/$1/$2/small/$3/seed$4"; }
 
 sync_one() {  # run dir -> results/evidence/<method>/<task>/small/<variant>/seed<seed>
   local src=$1 dst=results/evidence/${1#"$RUNS"/}
+  # An earlier, longer record of the same run (kept in git) stays until the new run passes it.
+  if [ -f "$dst/eval.csv" ] && [ "$(wc -l <"$dst/eval.csv")" -gt "$(cat "$src/eval.csv" 2>/dev/null | wc -l)" ]; then
+    echo "sync: kept $dst (its eval.csv is longer than $src's so far)"; return 0
+  fi
   mkdir -p "$dst"
   for f in $KEEP; do [ -f "$src/$f" ] && cp -p "$src/$f" "$dst/$f.tmp" && mv "$dst/$f.tmp" "$dst/$f"; done
   return 0

@@ -43,7 +43,8 @@ def test_every_experiment_is_in_the_report(page):
     assert 'id="claims" data-status="ok"' in text and "Verdict rule." in text and "not enough evidence" in text
     for name in FIGURES + ["fig1"] + VIEWMAPS:
         assert f'src="{name}.png"' in text, name
-    assert text.count('<h3 data-profile="smoke">profile smoke</h3>') == len(EXPERIMENTS)  # the fixtures' one profile
+    drawn = [name for name, e in EXPERIMENTS.items() if e.kind == "runs"]  # fig1 is its own pipeline's picture
+    assert text.count('<h3 data-profile="smoke">profile smoke</h3>') == len(drawn)  # the fixtures' one profile
     assert "537 ± 64" in text and "| " not in text  # Table 1 as an HTML table, the paper's numbers beside
     assert "performance range under different runs" in text  # the paper's caption beside ours
 

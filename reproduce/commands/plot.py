@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
         spec = EXPERIMENTS.get(args.experiment)
         why = (f"{args.experiment} is drawn by its own command, `reproduce {args.experiment}`" if spec and spec.kind == "jobs"
                else f"unknown experiment {args.experiment!r}")
-        print(f"reproduce plot: {why}; `reproduce plot` draws: {', '.join(drawers())}", file=sys.stderr)
+        print(f"reproduce plot: {why}; valid: {', '.join(drawers())}", file=sys.stderr)
         return 2
     if args.reps < 1:
         print("reproduce plot: --reps must be >= 1", file=sys.stderr)
