@@ -66,6 +66,7 @@ INIT = "tests/test_baselines_drq.py::test_drq_linear_layers_start_orthogonal_wit
 FV = "tests/test_envs_fovea.py"
 CL = "tests/test_claims.py"
 SM = "tests/test_seams.py"
+BI = "tests/test_bad_input.py"
 DQ = "tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds tests/test_baselines_drq.py::test_k_target_and_m_critic_views_on_a_hand_made_case tests/test_baselines_drq.py::test_frame_stacks_repeat_the_first_frame_of_an_episode tests/test_baselines_drq.py::test_sugarl_reward_and_per_part_critic_heads"
 
 MUTANTS: list[M] = [
@@ -129,7 +130,7 @@ MUTANTS: list[M] = [
     M("sensory_replay_not_restored", "moser/sensory_sac.py", '        self.replay.load_state_dict(state["replay"])', "        pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume leaves the sensory replay empty"),
     M("wm_optimiser_not_restored", "moser/agent.py", 'self.wm.optimizer.load_state_dict(state["wm_opt"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume starts the world model's Adam afresh"),
     M("torch_rng_not_restored", "harness/trainer.py", 'torch.set_rng_state(state["torch_rng"])', "pass", f"{TR}::test_resume_restores_sensory_replay_optimisers_and_rng", "resume does not restore the torch RNG"),
-    M("resume_from_scratch", "harness/trainer.py", 'if p.exists()]', 'if False]', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
+    M("resume_from_scratch", "harness/checkpoint.py", 'if p.exists()]', 'if False]', f"{TR}::test_kill_after_a_mid_run_checkpoint_resumes_from_it", "a killed run restarts from step 0"),
     # --- DrQ and SUGARL (baselines/drq.py, baselines/sugarl.py, sac.py)
     M("drq_shift_range_short", "baselines/drq.py", "oy = torch.randint(0, 2 * pad + 1,", "oy = torch.randint(0, 2 * pad,", DQ, "vertical shifts never reach +pad"),
     M("drq_k_not_averaged", "harness/sac.py", "return torch.stack(targets).mean(0)", "return targets[0]", DQ, "soft target from the first of the K views only"),
@@ -148,12 +149,12 @@ MUTANTS: list[M] = [
     M("fovea_pvm_last_only", "harness/envs/fovea.py", "np.maximum.reduce(list(self._pvm))", "self._pvm[-1]", FV, "no persistence of vision: only this step's masked stack"),
     M("fovea_stack_filled_with_first", "harness/envs/fovea.py", "blank = np.zeros_like(self._frame(obs[\"pixels\"]))", "blank = self._frame(obs[\"pixels\"])", FV, "the stack starts with copies of the first frame (active-gym: zeros)"),
     M("fovea_grey_rgb_order", "harness/envs/fovea.py", "np.array([0.114, 0.587, 0.299])", "np.array([0.299, 0.587, 0.114])", FV, "the usual RGB grey, not SUGARL's BGR2GRAY-on-RGB"),
-    M("verdict_either_ci", "reproduce/claims.py", "if side(fin) == 1 and side(mean) == 1:", "if side(fin) == 1 or side(mean) == 1:", CL, "a per-task win from the final or the mean alone"),
-    M("verdict_any_task", "reproduce/claims.py", "return HOLDS if all(v == HOLDS for v in verdicts) else UNSURE", "return HOLDS if any(v == HOLDS for v in verdicts) else UNSURE", CL, "one task establishes a claim over every task"),
-    M("verdict_one_seed", "reproduce/claims.py", "    if len(a) < 2 or len(b) < 2:\n        return UNSURE, text\n", "", CL, "a single seed a side gives a verdict"),
-    M("poi_swapped", "reproduce/claims.py", 'rly.get_interval_estimates({"pair": (x, y)}', 'rly.get_interval_estimates({"pair": (y, x)}', CL, "probability of improvement of B over A"),
-    M("poi_point_not_ci", "reproduce/claims.py", "if p[1] > 0.5 and iqm[1] > 0:", "if p[0] > 0.5 and iqm[0] > 0:", CL, "aggregate win judged on point estimates"),
-    M("claims_unfinished_counted", "reproduce/claims.py", '& (frame["task"] == task)\n                 & frame["done"]]', '& (frame["task"] == task)]', CL, "unfinished runs judged as if finished"),
+    M("verdict_either_ci", "reproduce/analyses/claims.py", "if side(fin) == 1 and side(mean) == 1:", "if side(fin) == 1 or side(mean) == 1:", CL, "a per-task win from the final or the mean alone"),
+    M("verdict_any_task", "reproduce/analyses/claims.py", "return HOLDS if all(v == HOLDS for v in verdicts) else UNSURE", "return HOLDS if any(v == HOLDS for v in verdicts) else UNSURE", CL, "one task establishes a claim over every task"),
+    M("verdict_one_seed", "reproduce/analyses/claims.py", "    if len(a) < 2 or len(b) < 2:\n        return UNSURE, text\n", "", CL, "a single seed a side gives a verdict"),
+    M("poi_swapped", "reproduce/analyses/claims.py", 'rly.get_interval_estimates({"pair": (x, y)}', 'rly.get_interval_estimates({"pair": (y, x)}', CL, "probability of improvement of B over A"),
+    M("poi_point_not_ci", "reproduce/analyses/claims.py", "if p[1] > 0.5 and iqm[1] > 0:", "if p[0] > 0.5 and iqm[0] > 0:", CL, "aggregate win judged on point estimates"),
+    M("claims_unfinished_counted", "reproduce/analyses/claims.py", '& (frame["task"] == task)\n                 & frame["done"]]', '& (frame["task"] == task)]', CL, "unfinished runs judged as if finished"),
     M("free_nats_per_element", "moser/rssm.py", "    to_prior = categorical_kl(post_logits.detach(), prior_logits).mean()\n    to_post = categorical_kl(post_logits, prior_logits.detach()).mean()\n    if free > 0:\n        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)\n", "    to_prior = categorical_kl(post_logits.detach(), prior_logits)\n    to_post = categorical_kl(post_logits, prior_logits.detach())\n    if free > 0:\n        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)\n    to_prior, to_post = to_prior.mean(), to_post.mean()\n", SM, "free nats clamp each KL element before the mean"),
     M("wm_free_nats_dropped", "moser/world_model.py", "self.cfg.kl_balance, self.cfg.free_nats)", "self.cfg.kl_balance, 0.0)", SM, "the world model never passes its free nats"),
     M("eval_motor_sampled", "moser/agent.py", "deterministic=(mode == \"eval\"), generator=self._eval_generator", "deterministic=False, generator=self._eval_generator", SM, "evaluation acts with one motor sample, not the mode"),
@@ -164,9 +165,18 @@ MUTANTS: list[M] = [
     M("sugarl_reward_subtracted", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] - self.scale * r_sm', INV, "the sensorimotor penalty enters the SAC batch as a bonus"),
     M("sugarl_scale_ignored", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] + r_sm', INV, "the per-task scale is not applied where the reward enters SAC"),
     M("fig4_iqm_is_mean", "reproduce/figures/aggregates.py", "metrics.aggregate_iqm(x)", "metrics.aggregate_mean(x)", SM, "Fig. 4's IQM is the mean"),
-    M("tidy_seed_is_index", "reproduce/results.py", '"seed": run.seed,', '"seed": len(parts),', SM, "the tidy CSV labels runs by their order, not their seed"),
-    M("execute_no_done_check", "reproduce/sweep.py", "        if is_done(rd, job.done_file):\n            return 0\n", "", SM, "execute (the SLURM path) retrains a finished run"),
-    M("pool_no_done_check", "reproduce/sweep.py", "        if is_done(job.run_dir, job.done_file):\n            report.done.append(job.run_dir)\n        else:\n            todo.append(job)", "        todo.append(job)", SM, "the local pool starts workers for finished runs"),
+    M("tidy_seed_is_index", "reproduce/results/collect.py", '"seed": run.seed,', '"seed": len(parts),', SM, "the tidy CSV labels runs by their order, not their seed"),
+    M("execute_no_done_check", "reproduce/sweep/jobs.py", "        if rd.is_done():\n            return 0\n", "", SM, "execute (the SLURM path) retrains a finished run"),
+    # --- the run directory, the agent contract, bad input (harness/rundir.py, agent.py, config.py; reproduce/results/collect.py)
+    M("trainer_takes_no_lock", "harness/trainer.py", "        if not self._lock.enter_context(self.rundir.lock()):", "        if False:", f"{TR}::test_a_run_directory_in_use_is_refused", "the trainer trains a directory another process holds"),
+    M("lock_not_reentrant", "harness/rundir.py", "        if _HELD.get(key):", "        if False:", f"{TR}::test_a_run_directory_in_use_is_refused tests/test_sweep.py::test_a_run_trained_elsewhere_is_left_alone", "a sweep worker deadlocks on its own lock (the trainer re-takes it)"),
+    M("contract_unchecked", "harness/agent.py", "    missing = [m for m in CONTRACT_METHODS if not callable(getattr(agent, m, None))]", "    missing = []", "tests/test_extending.py::test_an_agent_missing_part_of_the_contract_is_refused_by_name", "an agent lacking part of the contract is trained"),
+    M("mjcf_range_unchecked", "harness/config.py", "        if not 0 <= cam.mjcf < len(names):", "        if cam.mjcf < 0:", BI, "camera.mjcf=99 passes the config and fails at start"),
+    M("field_type_unchecked", "harness/config.py", "    if hint is int:\n        return isinstance(value, int) and not isinstance(value, bool)", "    if hint is int:\n        return True", BI, "sensor_every=abc passes the config"),
+    M("unreadable_rows_dropped", "reproduce/results/collect.py", "        tidy = pd.concat([tidy, kept], ignore_index=True) if len(kept) else tidy", "        pass", "tests/test_sweep.py::test_a_failed_run_keeps_its_rows_in_the_results", "a corrupt eval.csv drops the run's previous rows"),
+    M("variant_retrains_default", "reproduce/experiments.py", "same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra)", "same_as_default = False", "tests/test_registry.py::test_no_two_planned_runs_of_the_paper_share_a_resolved_config", "Fig. 5b trains each task's own k a second time"),
+    M("reused_run_loses_its_setting", "reproduce/results/collect.py", '"variant": run.shown_variant,', '"variant": run.variant,', "tests/test_registry.py::test_a_reused_run_shows_its_setting_in_the_results", "fig5b's k=10 rows (fig3's run) are collected as the default"),
+    M("pool_no_done_check", "reproduce/sweep/jobs.py", "        if job_dir(job).is_done():\n            report.done.append(job.run_dir)\n        else:\n            todo.append(job)", "        todo.append(job)", SM, "the local pool starts workers for finished runs"),
     M("dreamer_default_condition", "moser/config.py", 'field(default_factory=lambda: ModelConfig(condition="none"))', "field(default_factory=ModelConfig)", SM, "DreamerConfig's default decoder sees a^s"),
     M("without_view_keeps_condition", "baselines/dreamer.py", 'out["model"] = {**out.get("model", {}), "condition": "none"}', 'out["model"] = {**out.get("model", {})}', SM, "the fixed-view presets leave the condition to the default"),
     M("sugarl_reward_sign", "baselines/sugarl.py", "return -(predicted_motor - motor).pow(2).mean(-1)", "return (predicted_motor - motor).pow(2).mean(-1)", DQ, "inverse-model error rewarded instead of penalised"),
@@ -179,9 +189,9 @@ MUTANTS: list[M] = [
     M("rliable_unseeded", "reproduce/figures/aggregates.py", "        np.random.seed(seed)  # StratifiedBootstrap", "        pass  # StratifiedBootstrap", PL, "bootstrap CIs not reproducible"),
     M("baseline_after_update", "moser/sensory_sac.py", "            centred = float(reward) - self.baseline\n            self.baseline += rate * (float(reward) - self.baseline)\n", "            self.baseline += rate * (float(reward) - self.baseline)\n            centred = float(reward) - self.baseline\n", RS, "r^s centred by a mean that already includes it"),
     M("baseline_not_resumed", "moser/sensory_sac.py", "        self.baseline = state.get(\"baseline\")", "        self.baseline = None", RS, "the running mean of r^s restarts on resume"),
-    M("replay_share_swapped", "reproduce/sensory_replay.py", "between = float(means.var() / total)", "between = float((reward - means).var() / total)", VM, "within-episode variance reported as between"),
-    M("replay_corr_not_demeaned", "reproduce/sensory_replay.py", "p_res = (pose - pose.mean(1, keepdims=True)).reshape(n, -1)", "p_res = pose.reshape(n, -1)", VM, "within-episode correlation mixes in the camera's drift"),
-    M("rank_reversed", "reproduce/viewmap.py", "rho[t] = float(\"nan\") if constant else float(spearmanr(values, mine).statistic)", "rho[t] = float(\"nan\") if constant else -float(spearmanr(values, mine).statistic)", VM, "viewmap's rank agreement with MINE reversed"),
+    M("replay_share_swapped", "reproduce/analyses/sensory_replay.py", "between = float(means.var() / total)", "between = float((reward - means).var() / total)", VM, "within-episode variance reported as between"),
+    M("replay_corr_not_demeaned", "reproduce/analyses/sensory_replay.py", "p_res = (pose - pose.mean(1, keepdims=True)).reshape(n, -1)", "p_res = pose.reshape(n, -1)", VM, "within-episode correlation mixes in the camera's drift"),
+    M("rank_reversed", "reproduce/analyses/viewmap.py", "rho[t] = float(\"nan\") if constant else float(spearmanr(values, mine).statistic)", "rho[t] = float(\"nan\") if constant else -float(spearmanr(values, mine).statistic)", VM, "viewmap's rank agreement with MINE reversed"),
     M("sac_bf16_outputs", "harness/sac.py", "            return upcast(net(x))", "            return net(x)", PR, "SAC losses and targets computed from bf16 outputs"),
     M("sac_bf16_ignored", "harness/sac.py", "action_split\n        self.autocast_dtype = autocast_dtype\n", "action_split\n        self.autocast_dtype = None\n", PR, "DrQ's precision setting silently ignored"),
     # --- rendering (envs/camera.py)

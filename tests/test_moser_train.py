@@ -14,10 +14,9 @@ import torch
 
 from harness.config import from_dict
 from moser.config import MoserConfig
-from harness.replay import rows_for_budget
 from moser.train import build_agent
 from harness.trainer import Trainer
-from reproduce.train import main as train_main
+from reproduce.commands.train import main as train_main
 from runtools import check_kill_and_resume, rows as _rows, run_train
 
 SMOKE = ["--task", "walker_walk", "--preset", "smoke", "--seed", "3"]
@@ -108,12 +107,14 @@ def test_resume_restores_sensory_replay_optimisers_and_rng(reference_run: Path, 
 
 
 def test_replay_capacity_counts_every_episode_reset_row(reference_run: Path):
+    from harness.envs import get_task
+
     # Jaco at 1M env steps: 4000 episodes of 125 agent steps, each with its reset row.
-    assert rows_for_budget(1_000_000, 125, 2) == 4000 * 126
+    assert get_task("jaco_reach_top_left").replay_rows(1_000_000) == 4000 * 126
     # The smoke run: 1200 env steps of 500-step walker episodes run two whole episodes.
-    assert rows_for_budget(1200, 500, 2) == 2 * 501
+    assert get_task("walker_walk").replay_rows(1200) == 2 * 501
     rows = torch.load(reference_run / "checkpoint.pt", weights_only=False)["agent"]["replay_rows"]
-    assert rows == rows_for_budget(1200, 500, 2)
+    assert rows == 2 * 501
 
 
 def test_changed_config_is_refused(reference_run: Path, capsys):
@@ -125,12 +126,12 @@ def test_changed_config_is_refused(reference_run: Path, capsys):
 
 def test_a_run_directory_in_use_is_refused(tmp_path: Path, capsys):
     from reproduce.registry import RunSpec
-    from reproduce.sweep import run_lock, run_state, train_job
+    from reproduce.sweep.jobs import run_state, train_job
+    from runtools import lock_held_elsewhere
 
     run = tmp_path / "busy"
     run.mkdir()
-    with run_lock(run) as locked:  # as a sweep worker (or another `reproduce train`) holds it
-        assert locked
+    with lock_held_elsewhere(run):  # as a sweep worker (or another `reproduce train`) holds it
         assert train_main([*SMOKE, "--run-dir", str(run)]) == 3
         assert "another process is training" in capsys.readouterr().err
         assert not (run / "config.json").exists()  # nothing was written
@@ -139,7 +140,7 @@ def test_a_run_directory_in_use_is_refused(tmp_path: Path, capsys):
 
 
 def test_bad_input_is_refused(tmp_path: Path, capsys):
-    assert train_main(["--task", "walker_run", "--preset", "smoke", "--run-dir", str(tmp_path / "a")]) == 2
+    assert train_main(["--task", "walker_fly", "--preset", "smoke", "--run-dir", str(tmp_path / "a")]) == 2
     assert "known tasks" in capsys.readouterr().err
     assert train_main(["--preset", "giant", "--run-dir", str(tmp_path / "b")]) == 2
     assert "paper, small, smoke" in capsys.readouterr().err

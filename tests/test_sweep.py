@@ -17,8 +17,8 @@ from pathlib import Path
 import pytest
 
 from reproduce import cli
-from reproduce.sweep import BUSY, Job, run_local, run_lock, run_state
-from runtools import rows, run_train
+from reproduce.sweep.jobs import BUSY, Job, run_local, run_state
+from runtools import lock_held_elsewhere, rows, run_train
 
 SWEEP = ["fig3", "--profile", "smoke", "--tasks", "walker_walk", "--methods", "moser", "mf_multiview"]
 RUNS = {m: Path(f"runs/{m}/walker_walk/smoke/default/seed0") for m in ("moser", "mf_multiview")}
@@ -81,7 +81,7 @@ def test_killed_sweep_resumes_with_no_duplicate_and_no_missing_row(killed_and_re
         train_steps = [int(float(r["step"])) for r in rows(cwd / run / "train.csv")]
         assert train_steps == expected_eval_steps(method)[1:], (method, train_steps)  # one row per episode
     results = cwd / "results" / "fig3.csv"
-    if results.exists():  # reproduce.results is in this checkout
+    if results.exists():  # reproduce.results.collect is in this checkout
         with open(results, newline="") as fh:
             keys = Counter((r["method"], r["task"], r["seed"], int(float(r["step"]))) for r in csv.DictReader(fh))
         assert set(keys.values()) == {1}, "duplicate rows"
@@ -131,7 +131,7 @@ def _bad_job(run_dir: Path, depends=()) -> Job:
     """A job that fails at once: its config has an unknown field."""
     kwargs = dict(method="moser", task="walker_walk", seed=0, profile="smoke", overrides=("no_such_field=1",),
                   run_dir=str(run_dir))
-    return Job(str(run_dir), "reproduce.sweep:train_run", tuple(kwargs.items()), tuple(depends), 1200, "moser", "smoke")
+    return Job(str(run_dir), "reproduce.sweep.jobs:train_run", tuple(kwargs.items()), tuple(depends), 1200, "moser", "smoke")
 
 
 def test_failed_run_is_retried_once_then_reported_and_dependents_skipped(tmp_path: Path):
@@ -154,8 +154,8 @@ def test_failed_run_is_retried_once_then_reported_and_dependents_skipped(tmp_pat
 def test_a_run_trained_elsewhere_is_left_alone(tmp_path: Path):
     job = _bad_job(tmp_path / "busy")
     Path(job.run_dir).mkdir()
-    with run_lock(Path(job.run_dir)) as held:
-        assert held and run_state(job).status == "running"
+    with lock_held_elsewhere(Path(job.run_dir)):
+        assert run_state(job).status == "running"
         report = run_local([job], progress=False)
     assert report.busy == [job.run_dir] and not report.failed
     assert BUSY == 75 and run_state(job).status == "not started"
@@ -185,6 +185,8 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
         {"method": "moser", "preset": "smoke", "training_loop_env_steps_per_s": rate}]}))
     (bench / "moser_gpu.json").write_text(json.dumps({"results": [
         {"preset": "smoke", "training_loop_env_steps_per_s": 4 * rate}]}))
+    (bench / "replay_compression.json").write_text(json.dumps({"summary": {"npz-zlib-6": {
+        "bytes_per_step_by_task": {"walker_walk": 1000.0}}}}))
     code = ("import sys; from reproduce.cli import main; rc = main(sys.argv[1:]); "
             "bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]; assert not bad, bad; sys.exit(rc)")
     out = subprocess.run([sys.executable, "-c", code, *SWEEP, "--dry-run", "--bench", str(bench), "--workers", "2"],
@@ -194,7 +196,11 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
     # 1,200 env steps of budget train two whole 1,000-step walker episodes: the plan says 2,000 a run.
     assert "2 runs (0 done, 2 to do)" in text and "env steps: 4,000 in total, 4,000 to do" in text
     moser = next(line for line in text.splitlines() if line.strip().startswith("moser "))
-    assert f"{2000 / rate / 3600:.3g}" in moser and f"{2000 / (4 * rate) / 3600:.3g}" in moser
+    # moser: 1 run of 2,000 env steps at 50 steps/s = 40 s = 0.0111 h on the CPU; at 200/s on the GPU 0.0028 h.
+    assert moser.split()[-2:] == ["0.011", "0.003"], moser
+    # 1,002 replay rows a run (two episodes of 500 steps and their reset rows) at 1,000 bytes a row,
+    # doubled for mf_multiview's two views: 1.002 + 2.004 MB.
+    assert "disk: replays 3.01 MB when every run has ended" in text
     mf = next(line for line in text.splitlines() if line.strip().startswith("mf_multiview"))
     assert mf.count("no benchmark") == 2
     assert "local, 2 worker(s) x 1 torch thread(s)" in text and not (tmp_path / "runs").exists()
@@ -252,10 +258,10 @@ def test_a_finished_run_without_evaluations_is_not_called_done(tmp_path: Path, c
     (run / "DONE").write_text("2000\n")
     if content is not None:
         (run / "eval.csv").write_text(content)
-    state = run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000))
+    state = run_state(Job(str(run), "reproduce.sweep.jobs:train_run", budget=2000))
     assert state.status == "failed" and "eval.csv" in state.reason
     (run / "eval.csv").write_text("step,return\n0,1.5\n")
-    assert run_state(Job(str(run), "reproduce.sweep:train_run", budget=2000)).status == "done"
+    assert run_state(Job(str(run), "reproduce.sweep.jobs:train_run", budget=2000)).status == "done"
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -290,7 +296,7 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
     import pandas as pd
 
     from reproduce.registry import RunSpec
-    from reproduce.run_experiment import collect_results
+    from reproduce.commands.experiment import collect_results
 
     runs = [RunSpec("moser", "walker_walk", 0, "smoke"), RunSpec("moser", "walker_walk", 1, "smoke")]
     for run, marker in zip(runs, ("DONE", "FAILED")):
@@ -304,6 +310,17 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
     assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 2000), (1, 1000)]
     out = capsys.readouterr().out
     assert "failed, their rows kept" in out and "seed1" in out
+    # Then seed 1's eval.csv is corrupted: the next collection names it and keeps its previous
+    # rows (from the results CSV), and seed 0's new row arrives.
+    d0, d1 = (Path(r.run_dir(str(tmp_path / "runs"))) for r in runs)
+    (d1 / "eval.csv").write_bytes(b"step,return\n0,1\n1000,not-a-number\n")
+    (d0 / "eval.csv").write_text("step,return\n0,1\n1000,2\n2000,3\n3000,4\n")
+    collect_results("fig3", runs, args)
+    tidy = pd.read_csv(tmp_path / "results" / "fig3.csv")
+    assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 3000), (1, 1000)]
+    assert tidy[tidy["seed"] == 1]["return"].tolist() == [1.0, 2.0]  # the rows it had, not the corrupt ones
+    err = capsys.readouterr().err
+    assert f"{d1 / 'eval.csv'}" in err and "previous rows" in err
 
 
 def test_a_sweep_with_an_unwritable_results_folder_stops_before_training(tmp_path: Path, capsys):

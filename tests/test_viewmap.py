@@ -13,7 +13,7 @@ import pytest
 import torch
 from torch import nn
 
-from reproduce import viewmap
+from reproduce.analyses import viewmap
 from tests.runtools import run_train
 
 GRID = ["--distances", "1,3", "--elevations", "-60,-30", "--azimuths", "45,135"]
@@ -89,7 +89,7 @@ def test_rank_agreement_with_mine_by_hand():
 
 
 def test_sensory_replay_reward_structure_by_hand():
-    from reproduce.sensory_replay import reward_structure
+    from reproduce.analyses.sensory_replay import reward_structure
 
     def replay(rewards, d):
         obs = np.stack([np.asarray(d, float), np.zeros(len(d)), np.linspace(0, 1, len(d))], 1)
@@ -130,7 +130,9 @@ def test_refusals(smoke_run, tmp_path, capsys):
     refused([str(tmp_path)], "not a MOSER run")
     shutil.copy(smoke_run / "config.json", tmp_path / "config.json")
     refused([str(tmp_path)], "no checkpoint.pt", "rerun")
-    (tmp_path / "checkpoint.pt").write_bytes(b"")
+    (tmp_path / "checkpoint.pt").write_bytes(b"")  # cut short: one line, not torch's traceback
+    refused([str(tmp_path)], "checkpoint.pt cannot be loaded", "rerun its `reproduce train` command")
+    shutil.copy(smoke_run / "checkpoint.pt", tmp_path / "checkpoint.pt")
     refused([str(tmp_path)], "no eval_states.npz", "at each evaluation", "continue training")
     # An output folder that cannot be written is refused before the grid is computed.
     (tmp_path / "a_file").write_text("x")

@@ -5,8 +5,10 @@
 
 Each experiment's figures and tables are redrawn from its results CSV into the report's folder
 (so the page never shows a stale figure); an experiment without results is listed as
-"not run yet: `reproduce <name>`". The paper's side is its caption and, where the appendix
-tables publish them, its numbers. Imports neither torch nor dm_control.
+"not run yet: `reproduce <name>`". Runs of different profiles (smoke, small, paper) get a
+subsection each, never one pooled figure; the viewmaps of results/viewmap/ close the page. The
+paper's side is its caption and, where the appendix tables publish them, its numbers. Imports
+neither torch nor dm_control.
 """
 from __future__ import annotations
 
@@ -16,44 +18,15 @@ import os
 import sys
 from pathlib import Path
 
-from reproduce.experiments import EXPERIMENTS
+from reproduce.experiments import EXPERIMENTS, PROFILES
 from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, task_title
-from reproduce.plots import draw, load_frame
-from reproduce.results import MissingResultsError, ResultsError
+from reproduce.figures.draw import draw, load_frame
+from reproduce.results.collect import MissingResultsError, ResultsError
 
-FIG1_TITLE = "Fig. 1 (appendix D.1): MINE estimate of I(image; state) per Walker2d viewpoint (reproduce fig1)"
-PAPER = {
-    "fig1": "Fig. 1 / appendix D.1: the mutual information between image and state differs across viewpoints and "
-            "tracks the return of a policy trained from each viewpoint.",
-    "fig3": "Fig. 3: \u201cThe solid curves show the average episodic returns and the shaded region indicates the "
-            "performance range under different runs\u201d (four seeds, four DMC tasks).",
-    "fig4": "Fig. 4: \u201cAggregate metrics on Jaco Arm tasks of MOSER and the baselines with 95% confidence "
-            "intervals\u201d; MOSER leads on mean, median and IQM.",
-    "fig5a": "Fig. 5a: ablation of the viewpoint condition and the three intrinsic rewards; \u201cRemoving any one "
-             "will result in decreased performance\u201d (error bars: std over four seeds).",
-    "fig5b": "Fig. 5b: sensory action every k = 2..10 motor actions; Quadruped Run prefers small k, Cheetah Run and "
-             "Walker Walk do best at k = 10.",
-    "fig6": "Fig. 6: the camera parameters (d, \u03b2, h) MOSER ends with per task (angles in radians); cameras are "
-            "closer on Cheetah, Walker and Reacher than on Quadruped, and elevations are negative.",
-    "fig7": "Fig. 7: DreamerV2 and DrQ on Quadruped Run at 100K/250K/500K with the default camera, MOSER's camera "
-            "and two cameras; MOSER's camera helps both at the intermediate and final stages.",
-    "table1": "Appendix Table 1: final return, mean \u00b1 std over 4 seeds x 10 episodes.",
-    "table2": "Appendix Table 2: final return of the ablations, mean \u00b1 std over 4 seeds.",
-    "alpha": "Appendix Fig. 4: the sensory SAC temperature over training.",
-    "intrinsic": "Appendix E.4: the AMIM, NFP and FRM rewards over training.",
-    "precision": "No counterpart: the paper does not say which arithmetic it trained in. The harness's check that "
-                 "bf16 learns as fp32 does (docs/moser.md, Speed).",
-    "fixed_camera": "No counterpart on Walker Walk: Fig. 7 compares DreamerV2 and DrQ on the default and on MOSER's "
-                    "camera for Quadruped Run only. Table 1's claim that MOSER beats fixed cameras, at the harness's "
-                    "scale (docs/baselines.md).",
-    "camera_variants": "No counterpart: \u00a75.4 reports that MOSER places the camera closer for cheetah, walker and "
-                    "reacher than for quadruped. The harness's check of the release's sensory setup against a distance "
-                    "floor with a per-axis scale, and against r^s centred by a running mean (docs/viewpoints.md).",
-}
-"""The paper's side of each section: what its figure shows (captions quoted where short)."""
-PAPER_NUMBERS = {"fig3": ("table1", ("cheetah_run", "walker_walk", "quadruped_run", "reacher_easy")),
-                 "fig4": ("table1", ("jaco_arm",)), "fig5a": ("table2", None)}
-"""Sections whose paper side also shows the appendix tables' numbers: (table, tasks or all)."""
+def paper_caption(name: str) -> str:
+    """The paper's side of a section: its experiment spec's caption."""
+    return EXPERIMENTS[name].paper if name in EXPERIMENTS else ""
+
 
 CHECK_JS = """<script>
 window.addEventListener('load', function () {
@@ -96,10 +69,11 @@ def md_table_html(text: str) -> str:
 
 
 def _paper_side(name: str, paper_tables: Path) -> str:
-    text = f"<p><b>Paper.</b> {html.escape(PAPER.get(name, ''))}</p>"
-    if name not in PAPER_NUMBERS:
+    text = f"<p><b>Paper.</b> {html.escape(paper_caption(name))}</p>"
+    numbers = EXPERIMENTS[name].paper_numbers if name in EXPERIMENTS else None
+    if numbers is None:
         return text
-    table, tasks = PAPER_NUMBERS[name]
+    table, tasks = numbers
     ref = paper_numbers(table, paper_tables)
     if tasks is not None:
         ref = ref[ref["task"].isin(tasks)]
@@ -127,19 +101,70 @@ def _ours(paths: list[Path], page_dir: Path) -> str:
     return "\n".join(parts) + (f"<p>Files: {links}</p>" if links else "")
 
 
+def _by_profile(name: str, frame, page_dir: Path, opts: Options) -> str:
+    """Ours, one subsection per profile (paper, small, smoke), so that runs of different budgets are
+    never pooled into one figure: beside the page for a single profile, in <profile>/ for several."""
+    present = set(map(str, frame["profile"]))
+    profiles = [p for p in reversed(PROFILES) if p in present] + sorted(present - set(PROFILES))
+    parts = []
+    for profile in profiles:
+        folder = page_dir if len(profiles) == 1 else page_dir / profile
+        paths = draw(name, frame[frame["profile"].astype(str) == profile], folder, opts)
+        tag = html.escape(profile)
+        parts.append(f'<h3 data-profile="{tag}">profile {tag}</h3>' + _ours(paths, page_dir))
+    return "\n".join(parts)
+
+
+def viewmap_section(results: Path, page_dir: Path) -> tuple[str, str]:
+    """(status, HTML) of the viewmaps (`reproduce viewmap`): one subsection per <results>/viewmap/<run>.json.
+
+    Shows the heat maps `reproduce viewmap` drew beside the page; where it drew none there, they are
+    drawn from the CSV (with the evaluation camera path when the run directory is at hand), and an
+    existing figure is never overwritten."""
+    import json
+
+    import numpy as np
+
+    from reproduce.figures.viewmap import AXES, plot_viewmap
+
+    head = ('<section id="viewmap" data-status="{}"><h2>Viewmaps: a run\'s intrinsic rewards over fixed camera poses '
+            '(reproduce viewmap)</h2>')
+    metas = [p for p in sorted((results / "viewmap").glob("*.json")) if p.with_suffix(".csv").exists()]
+    if not metas:
+        return "missing", (head.format("missing") + '<p class="missing">not run yet: <code>reproduce viewmap RUN_DIR'
+                           '</code></p></section>')
+    parts = []
+    for path in metas:
+        try:
+            meta = json.loads(path.read_text())
+            run = meta["run"]
+            pngs = [page_dir / f"viewmap_{run}_{grid}.png" for grid in (*AXES, "frames")]
+            if not any(p.exists() for p in pngs[:len(AXES)]):
+                states = Path(meta.get("run_dir", "")) / "eval_states.npz"
+                pose = np.load(states)["camera_pose"] if states.is_file() else None
+                plot_viewmap(path.with_suffix(".csv"), meta, pose, page_dir)
+            body = _ours([p for p in pngs if p.exists()], page_dir)
+            title = f"{run} ({meta['task']}, eval step {meta['eval_step']:,})"
+        except (OSError, ValueError, KeyError) as err:
+            title = path.stem
+            body = f'<p class="error">could not draw {html.escape(str(path))}: {html.escape(str(err))}</p>'
+        parts.append(f"<h3>{html.escape(title)}</h3>{body}")
+    return "ok", head.format("ok") + "\n".join(parts) + "</section>"
+
+
 def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[str, str]:
     """(status, HTML) of one experiment: status 'ok', 'missing' or 'error'."""
-    spec = EXPERIMENTS.get(name)
-    title = f"{spec.figure}: {spec.description}" if spec else FIG1_TITLE
+    spec = EXPERIMENTS[name]
+    title = f"{spec.figure}: {spec.description}" + (f" (reproduce {name})" if spec.kind == "jobs" else "")
     try:
-        if name == "fig1":  # drawn by `reproduce fig1` itself (MINE), not from a sweep's CSV
-            png = page_dir / "fig1.png"
+        if spec.kind == "jobs":  # drawn by its own command (Fig. 1: MINE), not from a sweep's CSV
+            png = page_dir / f"{name}.png"
             if not png.exists():
                 raise MissingResultsError(f"{png} does not exist")
-            paths = [png, *(p for p in [page_dir / "fig1.pdf", results / "fig1.csv"] if p.exists())]
+            paths = [png, *(p for p in [page_dir / f"{name}.pdf", results / f"{name}.csv"] if p.exists())]
+            status, ours = "ok", _ours(paths, page_dir)
         else:
-            paths = draw(name, load_frame(name, results=results), page_dir, opts)
-        status, ours = "ok", _ours(paths, page_dir)
+            status, ours = "ok", _by_profile(name, load_frame(name, results=results), page_dir, opts)
     except MissingResultsError:
         status, ours = "missing", f'<p class="missing">not run yet: <code>reproduce {name}</code></p>'
     except (ResultsError, ValueError, KeyError) as err:
@@ -158,7 +183,7 @@ def claims_section(results: Path) -> tuple[str, str]:
         return "missing", head.format("missing") + '<p class="missing">not run yet: <code>reproduce claims</code></p></section>'
     import pandas as pd
 
-    from reproduce.claims import to_markdown
+    from reproduce.analyses.claims import to_markdown
 
     try:
         table = pd.read_csv(path, keep_default_na=False)
@@ -178,9 +203,11 @@ def build(results: str | Path = "results", out: str | Path = "paper_figures/repo
     statuses, sections = {}, []
     statuses["claims"], text = claims_section(results)
     sections.append(text)
-    for name in ["fig1", *EXPERIMENTS]:
+    for name in EXPERIMENTS:
         statuses[name], text = section(name, results, out.parent, opts)
         sections.append(text)
+    statuses["viewmap"], text = viewmap_section(results, out.parent)
+    sections.append(text)
     missing = [n for n, s in statuses.items() if s == "missing"]
     summary = ("<p>Not run yet: " + ", ".join(f"<code>reproduce {n}</code>" for n in missing) + "</p>") if missing else ""
     toc = " · ".join(f'<a href="#{n}">{n}</a>' for n in statuses)
@@ -205,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.reps < 1:
         print("reproduce report: --reps must be >= 1", file=sys.stderr)
         return 2
-    from reproduce.results import check_writable
+    from reproduce.results.collect import check_writable
 
     try:
         check_writable(Path(args.out).parent, "--out")

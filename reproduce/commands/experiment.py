@@ -15,7 +15,7 @@ ends, reproduce.results.collect writes results/<experiment>.csv from everything 
 `reproduce plot <experiment>` draws it. Each run's output goes to <run_dir>/log.txt (local) or
 <run_dir>/slurm-<job id>.out (SLURM). With --backend slurm this process submits job arrays and
 waits for them (runs depending on others are submitted once their sources are DONE), so start it
-under tmux, screen or nohup: reproduce/slurm.py.
+under tmux, screen or nohup: reproduce/sweep/slurm.py.
 """
 from __future__ import annotations
 
@@ -27,8 +27,9 @@ from collections import defaultdict
 from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
-from reproduce.registry import ABLATIONS
-from reproduce.sweep import Job, RunState, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
+from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS, load
+from reproduce.sweep.jobs import Job, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
+from reproduce.sweep.projection import format_plan
 
 SWEEP_FLAGS = ("--backend", "--workers", "--threads-per-worker", "--dry-run", "--partition", "--time", "--gpus",
                "--cpus", "--mem", "--array-parallelism", "--max-requeues", "--poll-s")
@@ -51,7 +52,7 @@ def at_least(low: float, kind=int):
 
 def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke") -> None:
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
-    p.add_argument("--profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
+    p.add_argument("--profile", "--preset", dest="profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
     p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
     if methods:
@@ -90,76 +91,6 @@ def _error(prog: str, err: Exception) -> int:
     return 2
 
 
-# ----------------------------------------------------------------------------- projection
-def load_benchmarks(bench_dir: str | Path) -> dict[tuple[str, str, str], tuple[float, str]]:
-    """(method, preset, 'cpu'|'gpu') -> (training-loop env steps per second, source file) from the
-    benchmark JSONs (scripts/bench_*.py); the first file in name order wins."""
-    table: dict[tuple[str, str, str], tuple[float, str]] = {}
-    for path in sorted(Path(bench_dir).glob("*.json")):
-        try:
-            rows = json.loads(path.read_text()).get("results", [])
-        except (OSError, ValueError, AttributeError):
-            continue
-        for row in rows if isinstance(rows, list) else []:
-            if not isinstance(row, dict) or "training_loop_env_steps_per_s" not in row or "preset" not in row:
-                continue
-            method = row.get("method") or ("moser" if path.stem.startswith("moser") else None)
-            kind = "gpu" if "gpu" in path.stem or "cuda" in str(row.get("device", "")) else "cpu"
-            if method:
-                table.setdefault((method, row["preset"], kind), (float(row["training_loop_env_steps_per_s"]), path.name))
-    return table
-
-
-def _hours(steps: int, rate: tuple[float, str] | None) -> float | None:
-    return None if rate is None or rate[0] <= 0 else steps / rate[0] / 3600
-
-
-def _fmt_h(h: float | None) -> str:
-    return "no benchmark" if h is None else f"{h:.3g}"
-
-
-def format_plan(title: str, jobs: list[Job], states: list[RunState], bench_dir: str | Path, backend: str) -> str:
-    """The dry run: runs done / to do, env steps, projected CPU and GPU hours per method and profile."""
-    todo = [(j, s) for j, s in zip(jobs, states) if s.status != "done"]
-    lines = [f"{title}: {len(jobs)} runs ({len(jobs) - len(todo)} done, {len(todo)} to do)"]
-    total = sum(s.budget for s in states)
-    left = {j.run_dir: max(0, s.budget - s.step) for j, s in todo}
-    if total:
-        lines.append(f"env steps: {total:,} in total, {sum(left.values()):,} to do")
-    bench = load_benchmarks(bench_dir)
-    groups: dict[tuple[str, str], list[Job]] = defaultdict(list)
-    for j, _ in todo:
-        if j.budget:
-            groups[(j.method, j.profile)].append(j)
-    if groups:
-        lines.append(f"projected hours of the runs to do (training-loop env steps/s from {bench_dir}/*.json, "
-                     f"measured on walker_walk; one run per process at the benchmark's threads):")
-        lines.append(f"  {'method':<13} {'profile':<8} {'runs':>5} {'env steps':>12} {'CPU hours':>13} {'GPU hours':>13}")
-        sums = {"cpu": [0.0, 0], "gpu": [0.0, 0]}
-        for (method, profile), group in sorted(groups.items()):
-            steps = sum(left[j.run_dir] for j in group)
-            cells = {}
-            for kind in ("cpu", "gpu"):
-                h = _hours(steps, bench.get((method, profile, kind)))
-                cells[kind] = _fmt_h(h)
-                if h is None:
-                    sums[kind][1] += len(group)
-                else:
-                    sums[kind][0] += h
-            lines.append(f"  {method:<13} {profile:<8} {len(group):>5} {steps:>12,} {cells['cpu']:>13} {cells['gpu']:>13}")
-        n = sum(len(g) for g in groups.values())
-        tot = {k: "no benchmark" if v[1] == n else f"{v[0]:.3g}" + (f" (+{v[1]} runs with no benchmark)" if v[1] else "")
-               for k, v in sums.items()}
-        lines.append(f"  total CPU hours {tot['cpu']}; GPU hours {tot['gpu']}")
-    lines.append(f"backend: {backend}")
-    for j, s in zip(jobs, states):
-        progress = f"{s.step:,} / {s.budget:,}" if s.budget else ""
-        extra = f" (log: {s.log})" if s.status == "failed" else ""
-        waits = f" [after {', '.join(j.depends)}]" if j.depends and s.status != "done" else ""
-        lines.append(f"  {s.status:<12} {j.run_dir}  {progress}{waits}{extra}")
-    return "\n".join(lines)
-
-
 # ----------------------------------------------------------------------------- running
 def _threads(args) -> int:
     if args.threads_per_worker is not None:
@@ -174,7 +105,7 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
     threads = _threads(args)
     if args.backend == "local":
         return run_local(jobs, workers=args.workers, threads=threads, progress=not args.no_progress)
-    from reproduce.slurm import SlurmOptions, run_slurm
+    from reproduce.sweep.slurm import SlurmOptions, run_slurm
 
     opts = SlurmOptions(partition=args.partition, time_min=args.time, gpus=args.gpus, cpus=args.cpus, mem_gb=args.mem,
                         array_parallelism=args.array_parallelism, max_requeues=args.max_requeues,
@@ -186,23 +117,28 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
 def collect_results(experiment: str, runs, args) -> None:
     """results/<experiment>.csv from every run that has logged an evaluation, finished, unfinished or
     failed (results never shrink because a run failed: its rows stay, and it is named), then its
-    figures and tables (reproduce.plots)."""
-    from reproduce.plots import main as plots_main
-    from reproduce.results import collect
-    from reproduce.sweep import is_done
+    figures and tables (reproduce.figures.draw)."""
+    from harness.rundir import RunDir
+    from reproduce.figures.common import PlotError
+    from reproduce.figures.draw import draw, load_frame
+    from reproduce.results.collect import ResultsError, collect
 
-    done = [r for r in runs if is_done(r.run_dir(args.runs))]
-    taken = [r for r in runs if (Path(r.run_dir(args.runs)) / "eval.csv").exists()]
+    done = [r for r in runs if RunDir(r.run_dir(args.runs)).is_done()]
+    taken = [r for r in runs if (RunDir(r.run_dir(args.runs)) / RunDir.EVAL).exists()]
     path = collect(experiment, taken, root=args.runs, out=args.results)
     print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
-    failed = [r.run_dir(args.runs) for r in taken if r not in done and (Path(r.run_dir(args.runs)) / "FAILED").exists()]
+    failed = [r.run_dir(args.runs) for r in taken if r not in done and RunDir(r.run_dir(args.runs)).failure() is not None]
     partial = [r.run_dir(args.runs) for r in taken if r not in done and r.run_dir(args.runs) not in failed]
     if partial:  # their last evaluation is where they stand, not the budget's final return
         print(f"[sweep] unfinished, collected up to their last evaluation: {', '.join(map(str, partial))}")
     if failed:
         print(f"[sweep] failed, their rows kept up to their last evaluation: {', '.join(map(str, failed))}")
     if taken:
-        plots_main([experiment, "--from", str(path), "--out", str(args.figures)])
+        try:
+            for figure in draw(experiment, load_frame(experiment, path), args.figures):
+                print(f"wrote {figure}")
+        except (ResultsError, PlotError) as err:  # the CSV is written; only its figure could not be drawn
+            print(f"reproduce plot: error: {err}", file=sys.stderr)
 
 
 def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
@@ -222,8 +158,10 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         backend = (f"local, {args.workers} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
+        if args.profile in PROFILE_COSTS:
+            print(f"profile {args.profile}: {PROFILE_COSTS[args.profile]}")
         return 0
-    from reproduce.results import check_writable
+    from reproduce.results.collect import check_writable
 
     try:  # the sweep's results and figures must be writable before hours of training
         check_writable(args.results, "--results")
@@ -251,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     if name not in EXPERIMENTS:
         return _error("reproduce", ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}"))
     exp = EXPERIMENTS[name]
+    if exp.kind == "jobs":  # reached only for a registered one without a command of its own
+        return _error(prog, ExperimentError(f"{name} runs its own jobs ({exp.jobs}); register a command for it "
+                                            "(reproduce.cli.register_command)"))
     p = argparse.ArgumentParser(prog=prog, description=f"{exp.figure}: {exp.description}.\n\n{__doc__}",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     selection_options(p)
@@ -298,16 +239,16 @@ def ablation_main(argv: list[str] | None = None) -> int:
 
 
 def fig1_main(argv: list[str] | None = None) -> int:
-    """`reproduce fig1`: its own pipeline (reproduce.fig1.main); with sweep options (--workers,
+    """`reproduce fig1`: its own pipeline (reproduce.fig1.pipeline.main); with sweep options (--workers,
     --backend, --dry-run, ...) its teacher and (viewpoint, seed) runs go through the sweep runner
     first, and fig1.main then collects and plots (skipping every finished run)."""
-    from reproduce import fig1
+    from reproduce.fig1 import pipeline as fig1
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not any(a.split("=")[0] in SWEEP_FLAGS for a in argv):
         return fig1.main(argv)
     p = argparse.ArgumentParser(prog="reproduce fig1", add_help=False, allow_abbrev=False)  # --threads is fig1's
-    p.add_argument("--profile", default="smoke", choices=fig1.PROFILE_NAMES)
+    p.add_argument("--profile", "--preset", dest="profile", default="smoke", choices=fig1.PROFILE_NAMES)
     p.add_argument("--seeds", type=int, default=None)
     p.add_argument("--viewpoints", default=None)
     p.add_argument("--out", default="results")
@@ -342,7 +283,7 @@ def _scan(root: str) -> list[Job]:
         except (OSError, ValueError):
             budget = 0
         method, _, profile = cfg.parts[-6:-3]
-        jobs.append(Job(str(cfg.parent), "reproduce.sweep:train_run", budget=budget, method=method, profile=profile))
+        jobs.append(Job(str(cfg.parent), "reproduce.sweep.jobs:train_run", budget=budget, method=method, profile=profile))
     return jobs
 
 
@@ -350,22 +291,20 @@ def status_main(argv: list[str] | None = None) -> int:
     """`reproduce status [<experiment>]`: each run done / running / stopped / failed / not started."""
     p = argparse.ArgumentParser(prog="reproduce status", description=status_main.__doc__)
     p.add_argument("experiment", nargs="?", default=None,
-                   help=f"fig1, one of {', '.join(EXPERIMENTS)}, or ablation-<part>; default: every run under --runs")
+                   help=f"one of {', '.join(EXPERIMENTS)}, or ablation-<part>; default: every run under --runs")
     selection_options(p)
-    p.add_argument("--out", default="results", help="fig1 only: its results folder (default results)")
+    p.add_argument("--out", default="results", help="experiments with their own jobs (fig1): their results folder "
+                   "(default results)")
     args = p.parse_args(argv)
     try:
         if args.experiment is None:
             jobs, title = _scan(args.runs), f"every run under {args.runs}/"
-        elif args.experiment == "fig1":
-            from reproduce import fig1
-
-            try:
-                seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
-                jobs = fig1_jobs(args.profile, seeds, None, args.out)
+        elif args.experiment in EXPERIMENTS and EXPERIMENTS[args.experiment].kind == "jobs":
+            try:  # its own units of work (Fig. 1: teacher, then a run per viewpoint and seed)
+                jobs = load(EXPERIMENTS[args.experiment].jobs)(args.profile, args.seeds, None, args.out)
             except ValueError as err:
                 raise ExperimentError(str(err)) from None
-            title = f"fig1, profile {args.profile}"
+            title = f"{args.experiment}, profile {args.profile}"
         else:
             name = args.experiment
             part = name.removeprefix("ablation-") if name.startswith("ablation-") else None
@@ -389,16 +328,3 @@ def status_main(argv: list[str] | None = None) -> int:
                                                                             s.status in ("running", "stopped") else "")
         print(f"  {s.status:<12} {j.run_dir}  {steps}{extra}")
     return 0
-
-
-def plot_main(argv: list[str] | None = None) -> int:
-    """`reproduce plot <experiment> [--from CSV]`: figures and tables from CSVs (reproduce.plots.main)."""
-    try:
-        from reproduce.plots import main as plots_main
-    except ModuleNotFoundError as err:
-        if err.name != "reproduce.plots":
-            raise
-        print("reproduce plot: reproduce.plots is not available in this checkout", file=sys.stderr)
-        return 2
-    return int(plots_main(list(sys.argv[1:] if argv is None else argv)) or 0)
-

@@ -22,17 +22,23 @@ def format_registry() -> str:
     for name, text in PROFILES.items():
         lines.append(f"  {name:<10} {text}")
     lines.append("experiments (reproduce <name> [--profile ...] [--dry-run]; reproduce status <name>):")
-    lines.append(f"  {'fig1':<10} {'Fig. 1 (appendix D.1)':<22} MINE estimate of I(image; state) per Walker2d viewpoint "
-                 "against the return of a policy trained there (its own pipeline: reproduce fig1)")
     for e in EXPERIMENTS.values():
-        lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}")
+        own = f" (its own pipeline: reproduce {e.name})" if e.kind == "jobs" else ""
+        lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}{own}")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="reproduce list", description=__doc__)
-    parser.add_argument("what", nargs="?", choices=("all", "tasks", "methods"), default="all")
+    parser.add_argument("what", nargs="?", choices=("all", "tasks", "methods", "suite"), default="all",
+                        help="suite: every dm_control suite task, the paper's and the others (loads dm_control)")
     args = parser.parse_args(argv)
+    if args.what == "suite":
+        from harness.envs.suite import suite_names
+        from harness.envs.tasks import get_task
+
+        print(format_task_table([get_task(name) for name in suite_names()]))
+        return 0
     if args.what in ("all", "tasks"):
         print("tasks:")
         print(format_task_table())
