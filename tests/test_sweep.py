@@ -151,6 +151,22 @@ def test_failed_run_is_retried_once_then_reported_and_dependents_skipped(tmp_pat
     assert state.status == "failed" and state.log == str(tmp_path / "bad" / "log.txt")
 
 
+def test_the_run_lock_is_reentrant_in_its_process_and_exclusive_across_processes(tmp_path: Path):
+    """A sweep worker holds the lock and the trainer it calls takes it again (same process): both get
+    it, the inner release keeps the outer hold, and another process is refused until the outer ends."""
+    from harness.rundir import RunDir
+
+    run = RunDir(tmp_path / "run")
+    probe = ("import sys; from harness.rundir import RunDir\n"
+             f"with RunDir({str(run.path)!r}).lock() as held:\n    sys.exit(0 if held else 3)\n")
+    other = lambda: subprocess.run([sys.executable, "-c", probe], timeout=60).returncode  # noqa: E731
+    with run.lock() as outer:
+        with run.lock() as inner:
+            assert outer and inner
+        assert other() == 3 and run.lock_held() is False  # held by this process, so not "by another"
+    assert other() == 0
+
+
 def test_a_run_trained_elsewhere_is_left_alone(tmp_path: Path):
     job = _bad_job(tmp_path / "busy")
     Path(job.run_dir).mkdir()
