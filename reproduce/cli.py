@@ -99,7 +99,7 @@ def _dispatch(argv: list[str]) -> int:
         return int(experiment_main(argv) or 0)
     if name not in COMMANDS:
         print(f"reproduce: unknown command {name!r}. Known: {', '.join(COMMANDS)}; experiments: "
-              f"{', '.join(EXPERIMENTS)}", file=sys.stderr)
+              f"{', '.join(e for e in EXPERIMENTS if e not in COMMANDS)}", file=sys.stderr)
         return 2
     target, _ = COMMANDS[name]
     module_name, func_name = target.split(":")
