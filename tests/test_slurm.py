@@ -174,3 +174,41 @@ def test_slurm_sweep_requeues_a_timed_out_run_and_it_resumes(slurm: LocalSlurm, 
         assert set(keys) == {(m, "0", s) for m in ("moser", "mf_multiview") for s in (0, 1000, 2000)}
         assert set(keys.values()) == {1}
     print(f"SLURM sweep with one requeue: {wall:.0f} s")
+
+
+def test_two_runs_in_one_job_are_requeued_together_and_both_resume(slurm: LocalSlurm, tmp_path: Path):
+    """--runs-per-job 2: both runs of the sweep train in one SLURM task, one process each; the
+    time-limit signal mid-run requeues the task and each run resumes from its own checkpoint."""
+    cmd = [sys.executable, "-m", "reproduce", *SWEEP, "--backend", "slurm", "--cpus", "2", "--mem", "5",
+           "--time", "20", "--poll-s", "2", "--no-progress", "--runs-per-job", "2"]
+    sweep = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    moser = tmp_path / "runs/moser/walker_walk/smoke/default/seed0"
+    multiview = tmp_path / "runs/mf_multiview/walker_walk/smoke/default/seed0"
+    try:
+        deadline = time.time() + 400
+        while True:  # moser's first mid-run checkpoint, in the task's one log
+            logs = list(moser.glob("slurm-*.out"))
+            if logs and "[checkpoint] env step 1,000" in logs[0].read_text():
+                break
+            assert sweep.poll() is None and time.time() < deadline, (sweep.stdout.read() if sweep.poll() is not None
+                                                                     else "") + slurm.logs()
+            time.sleep(0.5)
+        job_id = logs[0].name.removeprefix("slurm-").removesuffix(".out")
+        assert (multiview / logs[0].name).is_symlink()  # the same task: its log is linked into both runs
+        subprocess.run(["scancel", job_id, "--signal", "USR2"], check=True)
+        deadline = time.time() + 120
+        while "PENDING" not in _job_state(job_id) and time.time() < deadline:
+            time.sleep(0.5)
+        subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=True)
+        out, _ = sweep.communicate(timeout=600)
+    finally:
+        if sweep.poll() is None:
+            sweep.kill()
+    assert sweep.returncode == 0, out + slurm.logs()
+    assert "2 done, 0 failed" in out and "1 tasks of up to 2 runs" in out, out
+    log = logs[0].read_text()
+    assert "requeued, they resume from their last checkpoints" in log, log[-3000:]
+    assert f"[resume] {Path('runs/moser/walker_walk/smoke/default/seed0')} from env step 1,000" in log, log[-3000:]
+    assert f"[resume] {Path('runs/mf_multiview/walker_walk/smoke/default/seed0')} from env step" in log, log[-3000:]
+    for run in (moser, multiview):
+        assert (run / "DONE").exists() and _eval_steps(run / "eval.csv") == [0, 1000, 2000]

@@ -228,7 +228,7 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
     assert abl.returncode == 0 and "8 runs (0 done, 8 to do)" in abl.stdout and "/-amim/seed0" in abl.stdout
     slurm = subprocess.run([sys.executable, "-m", "reproduce", *SWEEP, "--dry-run", "--backend", "slurm", "--gpus", "1"],
                            cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert slurm.returncode == 0 and "slurm, 2 CPUs, 1 GPUs, 1440 min per job, folder runs/slurm/fig3" in slurm.stdout
+    assert slurm.returncode == 0 and "slurm, 2 CPUs, 1 GPUs, 1440 min per job, 1 run(s) per job, folder runs/slurm/fig3" in slurm.stdout
     fig1 = subprocess.run([sys.executable, "-m", "reproduce", "fig1", "--dry-run", "--viewpoints", "side_close,behind"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert fig1.returncode == 0 and "3 runs (0 done, 3 to do)" in fig1.stdout, fig1.stderr

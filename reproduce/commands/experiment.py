@@ -82,6 +82,9 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     s.add_argument("--cpus", type=at_least(1), default=2, help="CPUs per run (default 2)")
     s.add_argument("--mem", type=at_least(0.001, float), default=None, help="memory per run in GB (default: the cluster's)")
     s.add_argument("--array-parallelism", type=at_least(1), default=64, help="array tasks running at once (default 64)")
+    p.add_argument("--runs-per-job", type=at_least(1), default=1,
+                   help="runs trained at once in one job, one process each, sharing its GPU (slurm: one task; "
+                        "local: the same as --workers N); default 1")
     s.add_argument("--max-requeues", type=at_least(0), default=10, help="time-outs a run may be requeued after (default 10)")
     s.add_argument("--poll-s", type=at_least(0.01, float), default=10.0, help="seconds between looks at the queue (default 10)")
 
@@ -97,19 +100,19 @@ def _threads(args) -> int:
         return max(0, args.threads_per_worker)
     if args.backend == "slurm":
         return args.cpus
-    return max(1, (os.cpu_count() or 1) // max(1, args.workers))
+    return max(1, (os.cpu_count() or 1) // max(1, args.workers, args.runs_per_job))
 
 
 def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
     """Run the jobs on the chosen backend; returns what happened."""
     threads = _threads(args)
-    if args.backend == "local":
-        return run_local(jobs, workers=args.workers, threads=threads, progress=not args.no_progress)
+    if args.backend == "local":  # a local pool already trains --workers runs at once, on the one GPU if there is one
+        return run_local(jobs, workers=max(args.workers, args.runs_per_job), threads=threads, progress=not args.no_progress)
     from reproduce.sweep.slurm import SlurmOptions, run_slurm
 
     opts = SlurmOptions(partition=args.partition, time_min=args.time, gpus=args.gpus, cpus=args.cpus, mem_gb=args.mem,
                         array_parallelism=args.array_parallelism, max_requeues=args.max_requeues,
-                        poll_s=args.poll_s)
+                        poll_s=args.poll_s, runs_per_job=args.runs_per_job)
     return run_slurm(jobs, Path(args.runs) / "slurm" / name, opts, name=f"moser-{name}", threads=threads,
                      progress=not args.no_progress)
 
@@ -155,8 +158,12 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         collect_results(*(collect or (experiment, runs)), args)
         return 0
     if args.dry_run:
-        backend = (f"local, {args.workers} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
-                   f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, folder {args.runs}/slurm/{experiment}")
+        backend = (f"local, {max(args.workers, args.runs_per_job)} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
+                   f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, {args.runs_per_job} run(s) per job, "
+                   f"folder {args.runs}/slurm/{experiment}")
+        if args.runs_per_job > 1:
+            backend += (f"; GPU hours above assume one run per GPU: {args.runs_per_job} runs sharing one are not "
+                        "measured yet (scripts/gpu_check.sh)")
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
         if args.profile in PROFILE_COSTS:
             print(f"profile {args.profile}: {PROFILE_COSTS[args.profile]}")

@@ -32,6 +32,53 @@ from harness.rundir import RunDir
 from reproduce.sweep.jobs import BUSY, Job, Progress, SweepReport, dependency_verdict, execute, job_dir
 
 
+def _execute_in_child(job: Job, threads: int) -> None:
+    """One run of a group task, in its own process: the requeue signal is the parent's business
+    (the run resumes from its checkpoint when SLURM restarts the job)."""
+    import signal
+    import sys
+
+    signal.signal(signal.SIGUSR2, signal.SIG_IGN)
+    if threads:
+        os.environ["OMP_NUM_THREADS"] = str(threads)
+    sys.exit(execute(job, threads, wait_s=300.0))
+
+
+class RunGroupTask(submitit.helpers.Checkpointable):
+    """`--runs-per-job N`: N sweep jobs in one SLURM task, each in its own process on the task's
+    GPU and CPUs, each with its own run directory, lock, log link and resume; a time-out requeues
+    the group, and every run of it resumes from its own checkpoint (finished ones are skipped)."""
+
+    def __init__(self, jobs: list[Job], cwd: str, threads: int):
+        self.jobs, self.cwd, self.threads = list(jobs), cwd, threads
+
+    def __call__(self) -> int:
+        import multiprocessing as mp
+
+        os.chdir(self.cwd)
+        for job in self.jobs:
+            RunTask(job, self.cwd, self.threads)._link_logs()
+        ctx = mp.get_context("spawn")  # EGL contexts do not survive fork (reproduce/sweep/jobs.py)
+        # daemonic: when submitit exits after requeuing, the runs stop with it (SLURM restarts the group)
+        procs = [ctx.Process(target=_execute_in_child, args=(job, self.threads), name=job.name, daemon=True)
+                 for job in self.jobs]
+        for proc in procs:
+            proc.start()
+        for proc in procs:
+            proc.join()
+        bad = [f"{job.run_dir} ({'busy' if proc.exitcode == BUSY else job_dir(job).failure() or f'exit {proc.exitcode}'})"
+               for job, proc in zip(self.jobs, procs) if proc.exitcode != 0]
+        if bad:
+            raise RuntimeError(f"runs of this task did not finish: {'; '.join(bad)}")
+        return 0
+
+    def checkpoint(self) -> submitit.helpers.DelayedSubmission:
+        """The requeued submission: this same group; each run resumes from its own checkpoint."""
+        print(f"[sweep] {', '.join(j.name for j in self.jobs)}: time limit or preemption; requeued, they resume "
+              "from their last checkpoints", flush=True)
+        return submitit.helpers.DelayedSubmission(self)
+
+
 class RunTask(submitit.helpers.Checkpointable):
     """One sweep job as a SLURM task; on timeout or preemption it is requeued as itself."""
 
@@ -78,6 +125,8 @@ class SlurmOptions:
     max_requeues: int = 10
     signal_delay_s: int = 90
     poll_s: float = 10.0
+    runs_per_job: int = 1
+    """Runs trained at once in one task (one process each, sharing its GPUs and CPUs)."""
 
 
 def executor(folder: Path, opts: SlurmOptions, name: str) -> submitit.AutoExecutor:
@@ -175,14 +224,19 @@ def run_slurm(jobs: list[Job], folder: str | Path, opts: SlurmOptions, name: str
                 bar.write(f"[sweep] {job.name}: job {submitted[job.run_dir]} from an earlier submission is still queued")
             new = [j for j in ready if j.run_dir not in wave]
             if new:
+                n = opts.runs_per_job
+                groups = [new[i:i + n] for i in range(0, len(new), n)]
+                per_run = max(1, threads // n) if n > 1 else threads  # the task's CPUs shared by its runs
                 with ex.batch():
-                    handles = [ex.submit(RunTask(job, cwd, threads)) for job in new]
-                for job, handle in zip(new, handles):
-                    wave[job.run_dir] = (job, handle.job_id)
-                    submitted[job.run_dir] = handle.job_id
+                    handles = [ex.submit(RunGroupTask(group, cwd, per_run) if n > 1 else RunTask(group[0], cwd, threads))
+                               for group in groups]
+                for group, handle in zip(groups, handles):
+                    for job in group:
+                        wave[job.run_dir] = (job, handle.job_id)
+                        submitted[job.run_dir] = handle.job_id
                 _save_submitted(folder, submitted)
                 bar.write(f"[sweep] submitted {len(new)} runs as job array {handles[0].job_id.split('_')[0]} "
-                          f"(logs: {folder}, linked as <run_dir>/slurm-<job id>.out)")
+                          f"({len(groups)} tasks of up to {n} runs; logs: {folder}, linked as <run_dir>/slurm-<job id>.out)")
             for job in ready:
                 attempts[job.run_dir] = attempts.get(job.run_dir, 0) + 1
             _watch(wave, bar, opts.poll_s)
