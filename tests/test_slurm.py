@@ -123,6 +123,28 @@ def _job_state(job_id: str) -> str:
     return subprocess.run(["squeue", "-h", "-j", job_id, "-o", "%T"], capture_output=True, text=True).stdout
 
 
+def _first_checkpoint_log(sweep: subprocess.Popen, run: Path, deadline: float, slurm: LocalSlurm) -> list[Path]:
+    """Wait for the first mid-run checkpoint of `run` in its SLURM log; returns the log's path(s)."""
+    while True:
+        logs = list(run.glob("slurm-*.out"))
+        if logs and "[checkpoint] env step 1,000" in logs[0].read_text():
+            return logs
+        assert sweep.poll() is None and time.time() < deadline, (sweep.stdout.read() if sweep.poll() is not None
+                                                                 else "") + slurm.logs()
+        time.sleep(0.5)
+
+
+def _time_out_and_restart(job_id: str) -> None:
+    """What submitit's SlurmJob._interrupt(timeout=True) sends, the signal of a coming time limit; then
+    lift the hold SLURM puts on a requeued job (about two minutes of BeginTime, measured on 22.05) so
+    the test waits only for the resumed runs."""
+    subprocess.run(["scancel", job_id, "--signal", "USR2"], check=True)
+    deadline = time.time() + 120
+    while "PENDING" not in _job_state(job_id) and time.time() < deadline:
+        time.sleep(0.5)
+    subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=True)
+
+
 def _eval_steps(path: Path) -> list[int]:
     with open(path, newline="") as fh:
         return [int(float(r["step"])) for r in csv.DictReader(fh)]
@@ -136,22 +158,9 @@ def test_slurm_sweep_requeues_a_timed_out_run_and_it_resumes(slurm: LocalSlurm, 
     moser = tmp_path / "runs/moser/walker_walk/smoke/default/seed0"
     try:
         deadline = time.time() + 300
-        while True:  # the moser task's first mid-run checkpoint
-            logs = list(moser.glob("slurm-*.out"))
-            if logs and "[checkpoint] env step 1,000" in logs[0].read_text():
-                break
-            assert sweep.poll() is None and time.time() < deadline, (sweep.stdout.read() if sweep.poll() is not None
-                                                                     else "") + slurm.logs()
-            time.sleep(0.5)
+        logs = _first_checkpoint_log(sweep, moser, deadline, slurm)
         job_id = logs[0].name.removeprefix("slurm-").removesuffix(".out")
-        # What submitit's SlurmJob._interrupt(timeout=True) sends: the signal of a coming time limit.
-        subprocess.run(["scancel", job_id, "--signal", "USR2"], check=True)
-        # SLURM holds a requeued job back for about two minutes (BeginTime, measured on 22.05);
-        # lift that so the test waits only for the resumed run.
-        deadline = time.time() + 120
-        while "PENDING" not in _job_state(job_id) and time.time() < deadline:
-            time.sleep(0.5)
-        subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=True)
+        _time_out_and_restart(job_id)
         out, _ = sweep.communicate(timeout=600)
     finally:
         if sweep.poll() is None:
@@ -186,20 +195,10 @@ def test_two_runs_in_one_job_are_requeued_together_and_both_resume(slurm: LocalS
     multiview = tmp_path / "runs/mf_multiview/walker_walk/smoke/default/seed0"
     try:
         deadline = time.time() + 400
-        while True:  # moser's first mid-run checkpoint, in the task's one log
-            logs = list(moser.glob("slurm-*.out"))
-            if logs and "[checkpoint] env step 1,000" in logs[0].read_text():
-                break
-            assert sweep.poll() is None and time.time() < deadline, (sweep.stdout.read() if sweep.poll() is not None
-                                                                     else "") + slurm.logs()
-            time.sleep(0.5)
+        logs = _first_checkpoint_log(sweep, moser, deadline, slurm)  # in the task's one log
         job_id = logs[0].name.removeprefix("slurm-").removesuffix(".out")
         assert (multiview / logs[0].name).is_symlink()  # the same task: its log is linked into both runs
-        subprocess.run(["scancel", job_id, "--signal", "USR2"], check=True)
-        deadline = time.time() + 120
-        while "PENDING" not in _job_state(job_id) and time.time() < deadline:
-            time.sleep(0.5)
-        subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=True)
+        _time_out_and_restart(job_id)
         out, _ = sweep.communicate(timeout=600)
     finally:
         if sweep.poll() is None:
