@@ -390,15 +390,15 @@ def check_env_variant(cfg: RunConfig, variant: str) -> None:
                           "views are the task's)")
     if cam.mjcf is not None and variant in ("fixed", "fovea"):
         from harness.envs import mjcf_cameras
-        from harness.envs.tasks import UnknownTaskError
+        from harness.envs.tasks import UnknownTaskError, format_cameras
 
         try:
             names = mjcf_cameras(cfg.task)
         except UnknownTaskError:
             return  # reported by the caller, with the list of known tasks
         if not 0 <= cam.mjcf < len(names):
-            known = ", ".join(f"{i}={n!r}" for i, n in enumerate(names)) or "none"
-            raise ConfigError(f"camera.mjcf={cam.mjcf}: {cfg.task} has no such MJCF camera; its cameras: {known}")
+            raise ConfigError(f"camera.mjcf={cam.mjcf}: {cfg.task} has no such MJCF camera; its cameras: "
+                              f"{format_cameras(names)}")
 
 
 def resolved_dict(cfg: RunConfig) -> dict[str, Any]:

@@ -28,13 +28,11 @@ __all__ = ["make_env", "mjcf_cameras", "TASKS", "TaskSpec", "UnknownTaskError", 
 def mjcf_cameras(task) -> tuple[str, ...]:
     """The names of the MJCF cameras of `task`'s model, in id order (loads the model: dm_control).
     Config checks use it so that a camera id or name that does not exist fails before a run starts."""
-    spec = get_task(task)
-    return _mjcf_cameras(spec.name if spec is TASKS.get(spec.name) else spec)
+    return _mjcf_cameras(get_task(task))
 
 
 @functools.lru_cache(maxsize=None)
-def _mjcf_cameras(spec) -> tuple[str, ...]:
-    spec = get_task(spec)
+def _mjcf_cameras(spec: TaskSpec) -> tuple[str, ...]:  # a TaskSpec is frozen, so it is its own cache key
     if spec.suite == "dmc":
         from harness.envs.dmc import load_dmc as load
     else:

@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from harness.envs.camera import FrameRenderer, SensoryCamera
-from harness.envs.tasks import TaskSpec, check_bounds, check_pose, check_scale, floor_bounds
+from harness.envs.tasks import TaskSpec, check_bounds, check_pose, check_scale, floor_bounds, format_cameras
 
 VARIANTS = ("active", "fixed", "multiview")
 
@@ -151,13 +151,12 @@ class CameraEnv(gym.Env):
 
     def _camera_id(self, camera) -> int:
         names = [self._model.cam(i).name for i in range(self._model.ncam)]
-        known = ", ".join(f"{i}={n!r}" for i, n in enumerate(names)) or "none"
         if isinstance(camera, (int, np.integer)) and not isinstance(camera, bool):
             if 0 <= camera < len(names):
                 return int(camera)
         elif isinstance(camera, str) and camera in names:
             return names.index(camera)
-        raise ValueError(f"{self.task.name}: unknown MJCF camera {camera!r}; cameras: {known}")
+        raise ValueError(f"{self.task.name}: unknown MJCF camera {camera!r}; cameras: {format_cameras(names)}")
 
     def _resolve_view(self, view):
         if isinstance(view, tuple) and len(view) == 3:

@@ -38,6 +38,11 @@ class UnknownTaskError(KeyError, ValueError):
         return str(self.args[0]) if self.args else ""
 
 
+def format_cameras(names) -> str:
+    """MJCF camera names as errors list them: "0='side', 1='back'" ("none" for a model without one)."""
+    return ", ".join(f"{i}={n!r}" for i, n in enumerate(names)) or "none"
+
+
 def check_bounds(bounds: Bounds) -> None:
     """Raise ValueError unless bounds are ((dmin, dmax), (azmin, azmax), (elmin, elmax)), min < max."""
     if len(bounds) != 3 or any(len(b) != 2 for b in bounds):
