@@ -307,7 +307,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", nargs="+", metavar="ID", help="run only these mutants")
     p.add_argument("--list", action="store_true", help="list the mutants and exit")
     p.add_argument("--jobs", type=int, default=1, help="mutants run in parallel (default 1)")
-    p.add_argument("--timeout", type=float, default=300.0, help="seconds per pytest run (default 300)")
+    p.add_argument("--timeout", type=float, default=900.0, help="seconds per pytest run (default 900: the baseline runs every listed test file at once)")
     p.add_argument("--python", default=sys.executable, help="interpreter to run pytest with")
     p.add_argument("--no-baseline", action="store_true", help="skip the unmutated baseline run")
     p.add_argument("--out", default=str(ROOT / "results" / "mutants.txt"), help="where the table is written")
