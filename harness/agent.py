@@ -40,8 +40,8 @@ class AgentContext:
 def context_for(cfg: Any, env: Any, device: Any, rng: np.random.Generator, env_variant: str = "active") -> AgentContext:
     """The AgentContext of a run of `cfg` acting in `env` (a camera env, or a wrapper of one): its
     replay sized for what the budget adds in whole episodes, capped at cfg.replay_capacity."""
-    capacity = min(cfg.replay_capacity, env.unwrapped.task.replay_rows(cfg.total_env_steps))
-    return AgentContext(cfg, env.unwrapped.motor_dim, tuple(env.observation_space["pixels"].shape), capacity, device,
+    return AgentContext(cfg, env.unwrapped.motor_dim, tuple(env.observation_space["pixels"].shape),
+                        env.unwrapped.task.replay_capacity(cfg), device,
                         rng, env_variant)
 
 

@@ -1,5 +1,6 @@
 """checkpoint.pt: the only reader and writer of a run's checkpoint files.
 
+    trainer_state(...)        the dict a run checkpoints: agent, counters, RNG states
     save(run, state)          rotate checkpoint.pt to checkpoint.prev.pt, then write the new one atomically
     load(run, device)         the newest checkpoint that loads, falling back to the previous one
     load_agent_state(run)     the agent part of the newest checkpoint, for analyses (viewmap)
@@ -31,6 +32,14 @@ def atomic_torch_save(path: str | Path, obj: Any) -> None:
     buf = io.BytesIO()
     torch.save(obj, buf)
     atomic_write_bytes(path, buf.getvalue())
+
+
+def trainer_state(agent: Any, counters: dict[str, Any], rng: Any) -> dict[str, Any]:
+    """The checkpoint dict of a run: `agent`'s checkpoint(), the trainer's counters, the numpy
+    generator's and torch's RNG states (what save writes; scripts/bench_footprint.py measures it)."""
+    return {"agent": agent.checkpoint(), "counters": dict(counters), "numpy_rng": rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None}
 
 
 def save(run: RunDir | str | Path, state: dict[str, Any]) -> Path:

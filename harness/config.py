@@ -415,6 +415,17 @@ def resolved_dict(cfg: RunConfig) -> dict[str, Any]:
     return out
 
 
+def trained_dict(cfg: RunConfig) -> dict[str, Any]:
+    """resolved_dict with `precision` as this machine computes it for the run's device where that is
+    known without torch (auto: bf16 or fp32, harness/machine.py): equal trained dicts of two runs on
+    this machine train the same run (precision=fp32 beside auto on a CPU without bf16)."""
+    from harness.machine import planned_precision
+
+    out = resolved_dict(cfg)
+    out["precision"] = planned_precision(cfg.precision, cfg.device) or cfg.precision
+    return out
+
+
 def to_dict(cfg: RunConfig) -> dict[str, Any]:
     """Plain nested dict of a config (JSON-ready)."""
     return dataclasses.asdict(cfg)

@@ -16,32 +16,13 @@ statistics network use this module; a new method should too.
 from __future__ import annotations
 
 import contextlib
-import functools
 from pathlib import Path
 
 import torch
 
 from harness.config import PRECISIONS
-
-CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
+from harness.machine import CPU_BF16_FLAGS, cpu_flags  # noqa: F401 - read here, and by callers from here
 _DTYPES = {"fp32": None, "bf16": torch.bfloat16}
-
-
-@functools.lru_cache(maxsize=1)
-def _cpuinfo_flags() -> frozenset[str]:
-    try:
-        text = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return frozenset()
-    for line in text.splitlines():
-        if line.startswith("flags") and ":" in line:
-            return frozenset(line.split(":", 1)[1].split())
-    return frozenset()
-
-
-def cpu_flags() -> frozenset[str]:
-    """The CPU's feature flags (empty where /proc/cpuinfo is missing, e.g. macOS)."""
-    return _cpuinfo_flags()
 
 
 def native_bf16(device: torch.device | str) -> bool:

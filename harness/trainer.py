@@ -76,6 +76,27 @@ def episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
     return (seed * 1_000_003 + index * 2 + int(evaluation)) % (2**31 - 1)
 
 
+def peak_memory_bytes() -> int:
+    """This process's peak resident memory so far (Linux: getrusage's ru_maxrss is in KiB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def run_env(cfg: RunConfig, env_variant: str, evaluation: bool = False):
+    """The camera env a run of `cfg` trains in (evaluation: its evaluation env, seeded apart)."""
+    from harness.envs import make_env  # dm_control is imported only when training
+
+    kwargs: dict[str, Any] = dict(render_quality=cfg.render_quality)
+    if env_variant == "active":  # camera.pose, if given, is the start pose
+        kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds,
+                      camera_pose=cfg.camera.pose, d_min=cfg.camera.d_min)
+    elif env_variant in ("fixed", "fovea"):
+        kwargs.update(camera=cfg.camera.mjcf, camera_pose=cfg.camera.pose)
+    kwargs.update(cfg.env_options(env_variant))
+    return make_env(cfg.task, env_variant, seed=cfg.seed + (10_000 if evaluation else 0), **kwargs)
+
+
 def check_run_config(run_dir: str | Path, cfg: RunConfig) -> None:
     """Refuse to resume `run_dir` with a config that differs from its saved one (RunDir.check_config)."""
     RunDir(run_dir).check_config(cfg)
@@ -101,8 +122,6 @@ class Trainer:
             raise
 
     def _build(self, make_agent, env_variant: str) -> None:
-        from harness.envs import make_env  # dm_control is imported only when training
-
         cfg = self.cfg
         if cfg.threads:  # before env.json records the thread count
             torch.set_num_threads(cfg.threads)
@@ -114,15 +133,8 @@ class Trainer:
         warning = emulated_bf16_warning(cfg.precision, self.device)
         if warning:
             print(warning, flush=True)
-        env_kwargs: dict[str, Any] = dict(render_quality=cfg.render_quality)
-        if env_variant == "active":  # camera.pose, if given, is the start pose
-            env_kwargs.update(sensor_every=cfg.sensor_every, sensor_scale=cfg.sensor_scale, out_of_bounds=cfg.out_of_bounds,
-                              camera_pose=cfg.camera.pose, d_min=cfg.camera.d_min)
-        elif env_variant in ("fixed", "fovea"):
-            env_kwargs.update(camera=cfg.camera.mjcf, camera_pose=cfg.camera.pose)
-        env_kwargs.update(cfg.env_options(env_variant))
-        self.env = make_env(cfg.task, env_variant, seed=cfg.seed, **env_kwargs)
-        self.eval_env = make_env(cfg.task, env_variant, seed=cfg.seed + 10_000, **env_kwargs)
+        self.env = run_env(cfg, env_variant)
+        self.eval_env = run_env(cfg, env_variant, evaluation=True)
         self.action_repeat = self.env.task.action_repeat
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
@@ -185,13 +197,8 @@ class Trainer:
 
     def _checkpoint(self) -> None:
         self.agent.replay.flush(self.rundir / RunDir.REPLAY)
-        state = {
-            "agent": self.agent.checkpoint(), "counters": vars(self.counters).copy(),
-            "numpy_rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-            "cuda_rng": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else None,
-        }
-        checkpoint.save(self.rundir, state)
-        self._log(f"[checkpoint] env step {self.counters.env_steps:,}")
+        checkpoint.save(self.rundir, checkpoint.trainer_state(self.agent, vars(self.counters), self.rng))
+        self._log(f"[checkpoint] env step {self.counters.env_steps:,} | peak memory {peak_memory_bytes() / 1e9:.2f} GB")
 
     def _log(self, text: str) -> None:
         if not self.quiet:

@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "list": ("reproduce.commands.listing:main", "tasks, methods, presets and experiments"),
     "train": ("reproduce.commands.train:main", "train one run of any method (--method, default moser; resumes)"),
     "ablation": ("reproduce.commands.ablation:main", "MOSER default + one ablation on the DMC tasks: --remove vwm|amim|nfp|frm (Table 2)"),
+    "paper": ("reproduce.commands.paper:main", "every experiment of the paper, each run once: --dry-run plans hours, "
+              "memory and disk per experiment and in total"),
     "status": ("reproduce.commands.experiment:status_main", "each run of an experiment: done / running / stopped / failed"),
     "plot": ("reproduce.commands.plot:main", "figures and tables of an experiment from its CSV only"),
     "claims": ("reproduce.analyses.claims:main", "the paper's claims, each with its runs and a verdict computed from their CSVs"),

@@ -192,18 +192,45 @@ def _check(names, valid, what: str) -> None:
         raise ExperimentError(f"unknown {what} {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
 
 
-def resolves_to_default(method: str, task: str, profile: str, overrides: list[str]) -> bool:
+def paper_experiments() -> list[str]:
+    """The experiments of the paper itself, in registry order (not the harness's own, whose figure
+    says 'harness'): what `reproduce paper` plans and the published GPU hours cover."""
+    return [name for name, exp in EXPERIMENTS.items() if not exp.figure.startswith("harness")]
+
+
+def resolves_to_default(method: str, task: str, profile: str, overrides: list[str], here: bool = True) -> bool:
     """Whether `overrides` leave `method`'s config on `task` at `profile` as it is by default (Fig. 5b's
-    k equal to the task's own k): such a variant is the default run, not a second one."""
-    from harness.config import resolved_dict
+    k equal to the task's own k): such a variant is the default run, not a second one. here: the runs
+    train on this machine, so a precision that resolves to the default's here is the same too
+    (`precision` where auto is fp32); False for runs planned elsewhere (SLURM nodes)."""
+    from harness.config import resolved_dict, trained_dict
     from reproduce.registry import method_config
 
-    return (resolved_dict(method_config(method, profile, overrides, task=task))
-            == resolved_dict(method_config(method, profile, task=task)))
+    same = trained_dict if here else resolved_dict
+    return same(method_config(method, profile, overrides, task=task)) == same(method_config(method, profile, task=task))
 
 
-def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None) -> list[RunSpec]:
-    """The RunSpecs of one cell, optionally restricted to some tasks and methods."""
+def reused_variants(name: str, profile: str, tasks=None, methods=None, here: bool = True) -> list[tuple[str, str, str, str]]:
+    """(method, task, variant label, why) of each variant of experiment `name` that is trained as the
+    default run because its config resolves to the default's (resolves_to_default): what the dry run
+    names, so that a variant missing from the plan is explained."""
+    out = []
+    for cell in get_experiment(name).cells:
+        for method in cell.methods:
+            for task in cell.tasks:
+                if (methods is not None and method not in methods) or (tasks is not None and task not in tasks):
+                    continue
+                for label, overrides in cell.variants:
+                    extra = [*overrides, *([f"total_env_steps={cell.budget[profile]}"] if profile in cell.budget else [])]
+                    if cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra, here):
+                        anywhere = resolves_to_default(method, task, profile, extra, here=False)
+                        out.append((method, task, label, "the same settings" if anywhere else
+                                    "its precision computes as the default's on this machine (auto is fp32 here)"))
+    return out
+
+
+def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None, here: bool = True) -> list[RunSpec]:
+    """The RunSpecs of one cell, optionally restricted to some tasks and methods (here: resolves_to_default)."""
     runs = []
     for method in cell.methods:
         if method not in METHODS:
@@ -217,7 +244,7 @@ def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None) ->
                 extra = list(overrides)
                 if profile in cell.budget:
                     extra.append(f"total_env_steps={cell.budget[profile]}")
-                same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra)
+                same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra, here)
                 for seed in range(seeds):
                     if same_as_default:  # trained once: the default run, shown as this variant
                         runs.append(RunSpec(method, task, seed, profile, setting=label))
@@ -232,8 +259,10 @@ def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None) ->
     return runs
 
 
-def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None, methods=None) -> list[RunSpec]:
-    """Every run experiment `name` needs (its own and those it reads), each once, dependencies first."""
+def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None, methods=None,
+         here: bool = True) -> list[RunSpec]:
+    """Every run experiment `name` needs (its own and those it reads), each once, dependencies first.
+    here: the runs train on this machine (False for SLURM: see resolves_to_default)."""
     _check([profile], PROFILES, "profile")
     exp = get_experiment(name)
     if tasks is not None:
@@ -245,9 +274,9 @@ def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None
         raise ExperimentError(f"--seeds must be >= 1, got {seeds}")
     runs: list[RunSpec] = []
     for other in exp.reads:
-        runs += plan(other, profile, seeds, tasks, methods)
+        runs += plan(other, profile, seeds, tasks, methods, here)
     for cell in exp.cells:
-        runs += cell_runs(cell, profile, seeds, tasks, methods)
+        runs += cell_runs(cell, profile, seeds, tasks, methods, here)
     unique = list(dict.fromkeys(runs))  # shared runs once, first occurrence kept
     by_dir: dict[str, RunSpec] = {}
     for run in unique:

@@ -12,9 +12,9 @@ Saves results/bench/baselines.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
-import platform
 import statistics
 import time
 from pathlib import Path
@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from harness.envs import make_env
+from harness.agent import context_for
+from harness.trainer import run_env
 from reproduce.registry import METHODS, get_method, load, method_config
 
 
@@ -30,11 +31,10 @@ def build(method: str, preset: str, task: str, precision: str = "auto"):
     """(config, env, agent) for one method at one preset and precision, on the CPU."""
     spec = get_method(method)
     cfg = method_config(method, preset, task=task, precision=precision)
-    kwargs = {"render_quality": cfg.render_quality}
-    env = make_env(task, spec.env_variant, seed=0, **kwargs)
-    shape = tuple(env.observation_space["pixels"].shape)
-    capacity = min(env.task.replay_rows(20_000), cfg.replay_capacity)
-    agent = load(spec.agent)(cfg, env.motor_dim, shape, capacity, torch.device("cpu"), np.random.default_rng(0))
+    env = run_env(cfg, spec.env_variant)
+    ctx = context_for(cfg, env, torch.device("cpu"), np.random.default_rng(0), spec.env_variant)
+    # a replay of 20k env steps' rows: enough to sample from, and it fits beside the other agents
+    agent = load(spec.agent)(dataclasses.replace(ctx, capacity=min(ctx.capacity, env.task.replay_rows(20_000))))
     return cfg, env, agent
 
 

@@ -7,7 +7,10 @@ SequenceReplay exactly as an agent stores them (episode starts included). The ro
 written as one chunk by each method and read back; every read-back array must equal the
 original bit for bit. Reported per method: bytes per agent step (file size / rows) and the
 seconds to save and to load one agent step's worth (the fastest of `--repeats`, since other load
-on a shared machine only adds time), over all tasks and per task.
+on a shared machine only adds time), over all tasks and per task. The same rollouts with the
+camera left still (sensory action 0: the start pose, as the fixed-camera methods see it) are
+measured too, for the format the replay writes (np.savez_compressed): frames that change less
+deflate further, and the dry run projects each method's replay from the kind of camera it has.
 
 Methods: "npz" is today's np.savez; "npz-zlib-L" and "npz-lzma" are the same .npz zip with its
 members deflated at level L ("npz-zlib-6" is np.savez_compressed itself) or LZMA-compressed, which np.load
@@ -42,10 +45,13 @@ from harness.precision import machine_info  # noqa: E402
 from harness.replay import SequenceReplay  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+STILL_FORMAT = "npz-zlib-6"
+"""The format harness/replay.py writes, the one measured with a still camera as well."""
 
 
-def rollout(task: str, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
-    """`steps` rows of a random policy on `task`, as SequenceReplay stores them (reset frames included)."""
+def rollout(task: str, steps: int, seed: int = 0, still: bool = False) -> dict[str, np.ndarray]:
+    """`steps` rows of a random policy on `task`, as SequenceReplay stores them (reset frames
+    included); still: the sensory action is 0, so the camera stays at its start pose."""
     env = make_env(task, "active", seed=seed, image_size=64)
     rng = np.random.default_rng(seed)
     shape = tuple(env.observation_space["pixels"].shape)
@@ -55,6 +61,8 @@ def rollout(task: str, steps: int, seed: int = 0) -> dict[str, np.ndarray]:
     rep.add(obs["pixels"], np.zeros(env.motor_dim, np.float32), 0.0, True, sensory, obs["camera"])
     while rep.total < steps:
         action = rng.uniform(-1, 1, env.action_space.shape).astype(np.float32)
+        if still:
+            action[env.motor_dim:] = 0.0
         obs, reward, _, truncated, info = env.step(action)
         if info.get("sensor_applied"):
             sensory = action[env.motor_dim:]
@@ -150,6 +158,8 @@ def main() -> None:
             print(f"[bench] {task}: {args.steps} steps rendered in {time.perf_counter() - t0:.1f} s", flush=True)
             per_task[task] = {name: measure(rows, save, load, args.repeats, Path(tmp)) for name, (save, load)
                               in table.items()}
+            save, load = table[STILL_FORMAT]
+            per_task[task][f"{STILL_FORMAT}-still"] = measure(rollout(task, args.steps, still=True), save, load, 1, Path(tmp))
     summary = {}
     for name in table:
         cells = [per_task[t][name] for t in args.tasks]
@@ -158,6 +168,8 @@ def main() -> None:
                          "save_s_per_step": sum(c["save_s"] for c in cells) / n,
                          "load_s_per_step": sum(c["load_s"] for c in cells) / n,
                          "bytes_per_step_by_task": {t: per_task[t][name]["bytes"] / args.steps for t in args.tasks}}
+    summary[STILL_FORMAT]["bytes_per_step_by_task_still_camera"] = {
+        t: per_task[t][f"{STILL_FORMAT}-still"]["bytes"] / args.steps for t in args.tasks}
     base = summary["npz"]["bytes_per_step"]
     print(f"\n{'method':<12} {'B/step':>8} {'ratio':>6} {'save us/step':>13} {'load us/step':>13} "
           f"{'B/step min..max over tasks':>27}")
@@ -168,7 +180,8 @@ def main() -> None:
               f"{min(by_task):>13.0f}..{max(by_task):<13.0f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     result = {"machine": machine_info(), "steps_per_task": args.steps, "repeats": args.repeats,
-              "image": "64x64 active camera, random motor and sensory actions, seed 0",
+              "image": "64x64 active camera, random motor and sensory actions, seed 0 (and with sensory action 0: "
+                       "bytes_per_step_by_task_still_camera)",
               "timing": "fastest of repeats, one chunk of all steps per task; per agent step = sum over tasks / steps",
               "load_average_1min": os.getloadavg()[0], "summary": summary, "per_task": per_task}
     args.out.write_text(json.dumps(result, indent=2) + "\n")

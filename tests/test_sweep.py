@@ -198,11 +198,15 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
     bench.mkdir()
     rate = 50.0  # env steps per second of moser smoke; mf_multiview has no benchmark
     (bench / "baselines.json").write_text(json.dumps({"results": [
-        {"method": "moser", "preset": "smoke", "training_loop_env_steps_per_s": rate}]}))
+        {"method": "moser", "preset": "smoke", "training_loop_env_steps_per_s": rate, "collect_ms_per_agent_step": 20.0,
+         "task": "walker_walk"}]}))
     (bench / "moser_gpu.json").write_text(json.dumps({"results": [
         {"preset": "smoke", "training_loop_env_steps_per_s": 4 * rate}]}))
     (bench / "replay_compression.json").write_text(json.dumps({"summary": {"npz-zlib-6": {
         "bytes_per_step_by_task": {"walker_walk": 1000.0}}}}))
+    (bench / "footprint.json").write_text(json.dumps({"results": [  # moser only: mf_multiview's memory is unknown
+        {"method": "moser", "preset": "smoke", "peak_rss_bytes": 500e6, "replay_bytes_per_row": 12344, "checkpoint_bytes": 4e6}],
+        "logs": {"bytes_per_env_step": 1.5}}))
     code = ("import sys; from reproduce.cli import main; rc = main(sys.argv[1:]); "
             "bad = [m for m in ('torch', 'dm_control', 'mujoco') if m in sys.modules]; assert not bad, bad; sys.exit(rc)")
     out = subprocess.run([sys.executable, "-c", code, *SWEEP, "--dry-run", "--bench", str(bench), "--workers", "2"],
@@ -212,13 +216,16 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
     # 1,200 env steps of budget train two whole 1,000-step walker episodes: the plan says 2,000 a run.
     assert "2 runs (0 done, 2 to do)" in text and "env steps: 4,000 in total, 4,000 to do" in text
     moser = next(line for line in text.splitlines() if line.strip().startswith("moser "))
-    # moser: 1 run of 2,000 env steps at 50 steps/s = 40 s = 0.0111 h on the CPU; at 200/s on the GPU 0.0028 h.
-    assert moser.split()[-2:] == ["0.011", "0.003"], moser
-    # 1,002 replay rows a run (two episodes of 500 steps and their reset rows) at 1,000 bytes a row,
-    # doubled for mf_multiview's two views: 1.002 + 2.004 MB.
-    assert "disk: replays 3.01 MB when every run has ended" in text
+    # moser: 1 run of 2,000 env steps at 50 steps/s = 40 s, and its evaluations: at step 0, at the first
+    # episode end past 600 (1,000) and at the end (2,000), one 1,000-step episode each, acting at 2 env steps
+    # per 20 ms = 30 s: 70 s = 0.0194 h on the CPU; at 200/s on the GPU 0.0028 h (updates only).
+    # Memory: 500 MB measured + 1,002 replay rows (two episodes of 500 steps and their reset rows) x 12,344 B
+    # = 512.4 MB. Disk: replay 1,002 x 1,000 B + two checkpoints of 4 MB + 2,000 env steps x 1.5 B of logs = 9.005 MB.
+    assert moser.split()[-6:] == ["0.019", "0.003", "512", "MB", "9.01", "MB"], moser
     mf = next(line for line in text.splitlines() if line.strip().startswith("mf_multiview"))
-    assert mf.count("no benchmark") == 2
+    assert mf.split()[-4:] == ["-"] * 4, mf  # no benchmark, no footprint: nothing made up
+    total = next(line for line in text.splitlines() if line.strip().startswith("total "))
+    assert total.split()[-6:] == ["0.019+", "0.003+", "512", "MB+", "9.01", "MB+"], total  # '+': leaves mf_multiview out
     assert "local, 2 worker(s) x 1 torch thread(s)" in text and not (tmp_path / "runs").exists()
     fig7 = subprocess.run([sys.executable, "-m", "reproduce", "fig7", "--dry-run", "--profile", "paper", "--seeds", "1"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
@@ -239,7 +246,7 @@ def test_collect_only_draws_unfinished_runs_and_trains_nothing(tmp_path: Path, c
     from harness.trainer import EVAL_COLUMNS as header
     from reproduce.experiments import plan
 
-    specs = plan("precision", "smoke", None, None, None)
+    specs = plan("precision", "smoke", None, None, None, here=False)  # both runs, whatever this CPU computes
     finished = specs[0].run_dir(str(tmp_path / "runs"))
     for i, spec in enumerate(specs):  # the first finished, the others stopped midway
         run = Path(spec.run_dir(str(tmp_path / "runs")))

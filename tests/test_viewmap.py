@@ -10,6 +10,7 @@ import shutil
 
 import numpy as np
 import pytest
+from PIL import Image
 import torch
 from torch import nn
 
@@ -65,6 +66,8 @@ def test_map_of_smoke_run(smoke_run, tmp_path, capsys):
     assert meta["reset_matches_episode"] is True  # the evaluation episode's env seed was recovered
     for grid in ("d_el", "az_el"):
         assert (figs / f"viewmap_moser_smoke_seed0_{grid}.png").stat().st_size > 10_000
+        width, height = Image.open(figs / f"viewmap_moser_smoke_seed0_{grid}.png").size
+        assert width < 2 * height, (width, height)  # its five heat maps in a grid, not a 5:1 strip
     assert (figs / "viewmap_moser_smoke_seed0_frames.png").stat().st_size > 10_000  # the frames at each pose
 
 

@@ -26,7 +26,7 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan
+from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan, reused_variants
 from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS, load
 from reproduce.sweep.jobs import Job, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
 from reproduce.sweep.projection import format_plan
@@ -89,13 +89,15 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     s.add_argument("--poll-s", type=at_least(0.01, float), default=10.0, help="seconds between looks at the queue (default 10)")
 
 
-def _error(prog: str, err: Exception) -> int:
+def refuse(prog: str, err: Exception) -> int:
+    """Print `prog: error: err` as one line on stderr; exit code 2 (argparse's, for bad input)."""
     print(f"{prog}: error: {err}", file=sys.stderr)
     return 2
 
 
 # ----------------------------------------------------------------------------- running
-def _threads(args) -> int:
+def torch_threads(args) -> int:
+    """Torch threads per run: --threads-per-worker, else SLURM's --cpus, else this machine's CPUs shared."""
     if args.threads_per_worker is not None:
         return max(0, args.threads_per_worker)
     if args.backend == "slurm":
@@ -105,7 +107,7 @@ def _threads(args) -> int:
 
 def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
     """Run the jobs on the chosen backend; returns what happened."""
-    threads = _threads(args)
+    threads = torch_threads(args)
     if args.backend == "local":  # a local pool already trains --workers runs at once, on the one GPU if there is one
         return run_local(jobs, workers=max(args.workers, args.runs_per_job), threads=threads, progress=not args.no_progress)
     from reproduce.sweep.slurm import SlurmOptions, run_slurm
@@ -123,7 +125,7 @@ def collect_results(experiment: str, runs, args) -> None:
     figures and tables (reproduce.figures.draw)."""
     from harness.rundir import RunDir
     from reproduce.figures.common import PlotError
-    from reproduce.figures.draw import draw, load_frame
+    from reproduce.figures.draw import draw_by_profile, load_frame
     from reproduce.results.collect import ResultsError, collect
 
     done = [r for r in runs if RunDir(r.run_dir(args.runs)).is_done()]
@@ -138,8 +140,8 @@ def collect_results(experiment: str, runs, args) -> None:
         print(f"[sweep] failed, their rows kept up to their last evaluation: {', '.join(map(str, failed))}")
     if taken:
         try:
-            for figure in draw(experiment, load_frame(experiment, path), args.figures):
-                print(f"wrote {figure}")
+            for figures in draw_by_profile(experiment, load_frame(experiment, path), args.figures).values():
+                print("\n".join(f"wrote {figure}" for figure in figures))
         except (ResultsError, PlotError) as err:  # the CSV is written; only its figure could not be drawn
             print(f"reproduce plot: error: {err}", file=sys.stderr)
 
@@ -152,19 +154,23 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
     try:
         jobs = [train_job(r, args.runs) for r in runs]
     except ConfigError as err:
-        return _error(f"reproduce {experiment}", err)
+        return refuse(f"reproduce {experiment}", err)
     title = f"{experiment}, profile {args.profile}, {len({r.seed for r in runs})} seed(s)"
     if args.collect_only:
         collect_results(*(collect or (experiment, runs)), args)
         return 0
     if args.dry_run:
-        backend = (f"local, {max(args.workers, args.runs_per_job)} worker(s) x {_threads(args)} torch thread(s)" if args.backend == "local" else
+        backend = (f"local, {max(args.workers, args.runs_per_job)} worker(s) x {torch_threads(args)} torch thread(s)" if args.backend == "local" else
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, {args.runs_per_job} run(s) per job, "
                    f"folder {args.runs}/slurm/{experiment}")
         if args.runs_per_job > 1:
             backend += (f"; GPU hours above assume one run per GPU: {args.runs_per_job} runs sharing one are not "
                         "measured yet (scripts/gpu_check.sh)")
-        print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend))
+        print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend, args.runs_per_job))
+        if experiment in EXPERIMENTS:
+            for method, task, label, why in reused_variants(experiment, args.profile, args.tasks, getattr(args, "methods", None),
+                                                            args.backend == "local"):
+                print(f"  {method} {task} {label}: the default run, trained once ({why})")
         if args.profile in PROFILE_COSTS:
             print(f"profile {args.profile}: {PROFILE_COSTS[args.profile]}")
         return 0
@@ -175,11 +181,11 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         check_writable(args.figures, "--figures")
         check_writable(args.runs, "--runs")
     except ValueError as err:
-        return _error(f"reproduce {experiment}", err)
+        return refuse(f"reproduce {experiment}", err)
     try:
         report = run_jobs(jobs, args, experiment)
     except RuntimeError as err:  # no SLURM, squeue failing
-        return _error(f"reproduce {experiment}", err)
+        return refuse(f"reproduce {experiment}", err)
     except KeyboardInterrupt:
         print(f"reproduce {experiment}: interrupted; the same command again resumes every run", file=sys.stderr)
         return 130
@@ -194,10 +200,10 @@ def main(argv: list[str] | None = None) -> int:
     name = argv[0] if argv else ""
     prog = f"reproduce {name or '<experiment>'}"
     if name not in EXPERIMENTS:
-        return _error("reproduce", ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}"))
+        return refuse("reproduce", ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}"))
     exp = EXPERIMENTS[name]
     if exp.kind == "jobs":  # reached only for a registered one without a command of its own
-        return _error(prog, ExperimentError(f"{name} runs its own jobs ({exp.jobs}); register a command for it "
+        return refuse(prog, ExperimentError(f"{name} runs its own jobs ({exp.jobs}); register a command for it "
                                             "(reproduce.cli.register_command)"))
     p = argparse.ArgumentParser(prog=prog, description=f"{exp.figure}: {exp.description}.\n\n{__doc__}",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -205,10 +211,10 @@ def main(argv: list[str] | None = None) -> int:
     sweep_options(p)
     args = p.parse_args(argv[1:])
     try:
-        runs = plan(name, args.profile, args.seeds, args.tasks, args.methods)
+        runs = plan(name, args.profile, args.seeds, args.tasks, args.methods, here=args.backend == "local")
         _check_selection(name, runs, args.tasks, args.methods)
     except ExperimentError as err:
-        return _error(prog, err)
+        return refuse(prog, err)
     return sweep(name, runs, args)
 
 
@@ -235,12 +241,13 @@ def ablation_main(argv: list[str] | None = None) -> int:
     sweep_options(p)
     args = p.parse_args(argv)
     if args.remove not in ABLATIONS:
-        return _error("reproduce ablation", ExperimentError(f"unknown part {args.remove!r}; valid: {', '.join(ABLATIONS)}"))
+        return refuse("reproduce ablation", ExperimentError(f"unknown part {args.remove!r}; valid: {', '.join(ABLATIONS)}"))
     args.methods = None
     try:
-        runs = [r for r in plan("fig5a", args.profile, args.seeds, args.tasks) if r.variant in ("", f"-{args.remove}")]
+        runs = [r for r in plan("fig5a", args.profile, args.seeds, args.tasks, here=args.backend == "local")
+                if r.variant in ("", f"-{args.remove}")]
     except ExperimentError as err:
-        return _error("reproduce ablation", err)
+        return refuse("reproduce ablation", err)
     # Table 2 gathers every ablation run so far, not only this one's.
     return sweep(f"ablation-{args.remove}", runs, args, collect=("table2", plan("table2", args.profile, args.seeds, args.tasks)))
 
@@ -266,7 +273,7 @@ def fig1_main(argv: list[str] | None = None) -> int:
         seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
         jobs = fig1_jobs(args.profile, seeds, args.viewpoints.split(",") if args.viewpoints else None, args.out)
     except ValueError as err:
-        return _error("reproduce fig1", err)
+        return refuse("reproduce fig1", err)
     if args.dry_run:
         print(format_plan(f"fig1, profile {args.profile}, {seeds} seed(s)", jobs, [run_state(j) for j in jobs],
                           args.bench, args.backend))
@@ -322,7 +329,7 @@ def status_main(argv: list[str] | None = None) -> int:
                 runs = [r for r in runs if r.variant in ("", f"-{part}")]
             jobs, title = [train_job(r, args.runs) for r in runs], f"{name}, profile {args.profile}"
     except ExperimentError as err:
-        return _error("reproduce status", err)
+        return refuse("reproduce status", err)
     states = [run_state(j) for j in jobs]
     counts = defaultdict(int)
     for s in states:

@@ -13,7 +13,7 @@ import sys
 
 from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import Options, PlotError
-from reproduce.figures.draw import draw, drawers, load_frame
+from reproduce.figures.draw import draw_by_profile, drawers, load_frame
 from reproduce.results.collect import ResultsError, check_writable
 
 
@@ -39,10 +39,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         check_writable(args.out, "--out")  # before the CSV is read and the figures drawn
         frame = load_frame(args.experiment, args.source)
-        paths = draw(args.experiment, frame, args.out, Options(reps=args.reps, seed=args.seed))
+        drawn = draw_by_profile(args.experiment, frame, args.out, Options(reps=args.reps, seed=args.seed))
     except (ResultsError, PlotError) as err:
         print(f"reproduce plot: error: {err}", file=sys.stderr)
         return 2
-    for path in paths:
+    if len(drawn) > 1:
+        print(f"the results hold profiles {', '.join(drawn)}: each is drawn apart, in {args.out}/<profile>/")
+    for path in (p for paths in drawn.values() for p in paths):
         print(f"wrote {path}")
     return 0

@@ -18,9 +18,9 @@ import os
 import sys
 from pathlib import Path
 
-from reproduce.experiments import EXPERIMENTS, PROFILES
+from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, task_title
-from reproduce.figures.draw import draw, load_frame
+from reproduce.figures.draw import draw_by_profile, load_frame
 from reproduce.results.collect import MissingResultsError, ResultsError
 
 def paper_caption(name: str) -> str:
@@ -102,14 +102,9 @@ def _ours(paths: list[Path], page_dir: Path) -> str:
 
 
 def _by_profile(name: str, frame, page_dir: Path, opts: Options) -> str:
-    """Ours, one subsection per profile (paper, small, smoke), so that runs of different budgets are
-    never pooled into one figure: beside the page for a single profile, in <profile>/ for several."""
-    present = set(map(str, frame["profile"]))
-    profiles = [p for p in reversed(PROFILES) if p in present] + sorted(present - set(PROFILES))
+    """Ours, one subsection per profile (paper, small, smoke): draw_by_profile's figures."""
     parts = []
-    for profile in profiles:
-        folder = page_dir if len(profiles) == 1 else page_dir / profile
-        paths = draw(name, frame[frame["profile"].astype(str) == profile], folder, opts)
+    for profile, paths in draw_by_profile(name, frame, page_dir, opts).items():
         tag = html.escape(profile)
         parts.append(f'<h3 data-profile="{tag}">profile {tag}</h3>' + _ours(paths, page_dir))
     return "\n".join(parts)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from reproduce.experiments import EXPERIMENTS, get_experiment
+from reproduce.experiments import EXPERIMENTS, PROFILES, get_experiment
 from reproduce.figures.common import Options, PlotError, canonical_order
 from reproduce.registry import load
 from reproduce.results.collect import MissingResultsError, ResultsError, read_results
@@ -53,3 +53,14 @@ def draw(name: str, frame: pd.DataFrame, out: str | Path = "paper_figures", opts
     if name not in drawn:
         raise PlotError(f"no figure or table is drawn for experiment {name!r}; drawn: {', '.join(drawn)}")
     return load(drawn[name])(canonical_order(frame), Path(out), opts or Options())
+
+
+def draw_by_profile(name: str, frame: pd.DataFrame, out: str | Path = "paper_figures", opts=None) -> dict[str, list[Path]]:
+    """draw, once per profile of `frame` (paper, small, smoke, then others), so that runs of different
+    budgets are never pooled as seeds of one curve: into `out` itself for a single profile, into
+    <out>/<profile>/ for several. Returns profile -> the files written."""
+    present = set(map(str, frame["profile"])) if "profile" in frame.columns else {""}
+    profiles = [p for p in reversed(PROFILES) if p in present] + sorted(present - set(PROFILES))
+    if len(profiles) == 1:
+        return {profiles[0]: draw(name, frame, out, opts)}
+    return {p: draw(name, frame[frame["profile"].astype(str) == p], Path(out) / p, opts) for p in profiles}

@@ -58,8 +58,12 @@ def plot_grid(frame: pd.DataFrame, grid: str, meta: dict, camera_pose: np.ndarra
     xs, els = np.sort(rows[xcol].unique()), np.sort(rows["el"].unique())
     terms = [t for t in ("amim", "nfp", "frm", "r_s", "mine_nats") if t in rows.columns and rows[t].notna().any()]
     titles = _titles(meta)
-    fig, axes = plt.subplots(1, len(terms), figsize=(3.9 * len(terms), 3.9), squeeze=False)
-    for ax, term in zip(axes[0], terms):
+    ncols = min(3, len(terms))  # a grid, not a strip: five panels in a row do not read at page width
+    nrows = -(-len(terms) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.3 * ncols, 3.9 * nrows + 0.9), squeeze=False)
+    for ax in axes.flat[len(terms):]:
+        ax.set_visible(False)
+    for ax, term in zip(axes.flat, terms):
         z = np.full((len(els), len(xs)), np.nan)
         for _, r in rows.iterrows():
             z[np.searchsorted(els, r["el"]), np.searchsorted(xs, r[xcol])] = r[term]
@@ -93,7 +97,7 @@ def plot_grid(frame: pd.DataFrame, grid: str, meta: dict, camera_pose: np.ndarra
         ax.set_xticks(range(len(xs)), [f"{x:g}" for x in xs])
         ax.set_yticks(range(len(els)), [f"{e:g}" for e in els])
         ax.tick_params(labelsize=8)
-    figure_legend(fig, axes, ncol=8)
+    figure_legend(fig, axes.flat[:len(terms)], ncol=4)
     c = meta["centre_pose"]
     fixed = f"az = {c[1]:.1f} deg" if grid == "d_el" else f"d = {c[0]:.2f}"
     title = (f"{meta['run']} ({meta['task']}, eval step {meta['eval_step']:,}): {grid.replace('_', ' x ')} at {fixed} "

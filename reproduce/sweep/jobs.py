@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from harness.envs.tasks import get_task
 from harness.rundir import LOCK, RunDir, RunState
 from reproduce.registry import RunSpec, load, method_config, run_method
 
@@ -50,6 +51,10 @@ class Job:
     done_file: str = "DONE"
     label: str = ""
     """Short name for messages."""
+    replay_rows: int = 0
+    """Replay rows the run holds at its end (the dry run's memory and disk; 0: not a trainer run)."""
+    eval_env_steps: int = 0
+    """Env steps of its evaluation episodes over the whole budget (the dry run's hours)."""
 
     @property
     def name(self) -> str:
@@ -83,12 +88,28 @@ def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
     # camera.from_run is resolved when the run starts (its source may not be finished yet); the
     # budget does not depend on it.
     planned = [o for o in overrides if not o.startswith(source)]
-    budget = trained_env_steps(method_config(run.method, run.profile, planned, task=run.task, seed=run.seed))
+    cfg = method_config(run.method, run.profile, planned, task=run.task, seed=run.seed)
+    budget = trained_env_steps(cfg)
     kwargs = dict(method=run.method, task=run.task, seed=run.seed, profile=run.profile, overrides=overrides,
                   run_dir=run.run_dir(root))
     label = f"{run.method}/{run.task}/{run.variant or 'default'}/seed{run.seed}"
     return Job(run.run_dir(root), "reproduce.sweep.jobs:train_run", tuple(kwargs.items()),
-               tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, "DONE", label)
+               tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, "DONE", label,
+               get_task(cfg.task).replay_capacity(cfg), evaluation_env_steps(cfg, budget))
+
+
+def evaluation_env_steps(cfg, budget: int) -> int:
+    """Env steps the evaluations of a run of `cfg` that trains `budget` env steps take, as
+    harness/trainer.py schedules them: one at step 0, then at the first episode end at or past each
+    next eval_every_env_steps mark, and one at the end; each of eval_episodes whole episodes."""
+    task = get_task(cfg.task)
+    episode, every = task.episode_steps * task.action_repeat, cfg.eval_every_env_steps
+    evals, step = 1, 0
+    while step < budget:
+        mark = (step // every + 1) * every  # the trainer's next_eval after an evaluation at `step`
+        step = min(budget, -(-mark // episode) * episode)
+        evals += 1
+    return evals * cfg.eval_episodes * episode
 
 
 def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[str, ...], run_dir: str,

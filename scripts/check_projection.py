@@ -1,0 +1,142 @@
+"""Benchmark: the dry run's projections set against real runs (not a test).
+
+At smoke it trains each given method on walker_walk for real (`reproduce train --preset smoke`,
+one torch thread, one process at a time) and measures its wall time, its peak resident memory
+(os.wait4) and what it left on disk. At `small` it reads finished or unfinished run directories
+(the evidence runs): wall_s of train.csv, the last "[checkpoint] ... peak memory" of log.txt, and
+the replay chunks written compressed, checkpoint.pt and checkpoint.prev.pt on disk. Each is set
+against reproduce/sweep/projection.py's figure for the same run at the env steps and replay rows
+it has, and must lie within FACTOR of it (either way). Saves results/bench/projection_check.json.
+
+    python scripts/check_projection.py [--smoke moser drq] [--small RUN_DIR ...]
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+
+from harness.envs.tasks import get_task
+from harness.rundir import RunDir
+from reproduce.registry import RunSpec
+from reproduce.sweep.jobs import train_job
+from reproduce.sweep.projection import Measured, fmt_bytes, job_cost, replay_disk, run_disk, run_memory
+
+FACTOR = {"hours": 3.0, "memory": 1.5, "replay disk": 1.5, "checkpoint disk": 1.25}
+"""Measured over projected must lie in [1/f, f]. Hours vary most: the benchmark's machine and load
+are not the run's, and its loop leaves out evaluation episodes and start-up."""
+
+
+def _row(profile: str, run: str, quantity: str, projected: float | None, measured: float | None) -> dict:
+    ratio = None if not projected or measured is None else measured / projected
+    # None: nothing to compare (a run that predates the peak-memory log line, no compressed chunk yet)
+    ok = None if ratio is None else 1 / FACTOR[quantity] <= ratio <= FACTOR[quantity]
+    return {"profile": profile, "run": run, "quantity": quantity, "projected": projected, "measured": measured,
+            "ratio": ratio, "factor": FACTOR[quantity], "within": ok}
+
+
+def _sizes(run: Path) -> tuple[float, float]:
+    """(bytes of the replay chunks written compressed, bytes of checkpoint.pt + checkpoint.prev.pt)."""
+    replay = 0
+    for chunk in sorted((run / RunDir.REPLAY).glob("chunk_*.npz")):
+        with zipfile.ZipFile(chunk) as z:
+            if all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist()):
+                replay += chunk.stat().st_size
+    ckpt = sum((run / n).stat().st_size for n in (RunDir.CHECKPOINT, RunDir.PREVIOUS) if (run / n).exists())
+    return replay, ckpt
+
+
+def _compressed_rows(run: Path) -> int:
+    rows = 0
+    for chunk in (run / RunDir.REPLAY).glob("chunk_*.npz"):
+        a, b = map(int, re.findall(r"\d{10}", chunk.name))
+        with zipfile.ZipFile(chunk) as z:
+            rows += (b - a) if all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist()) else 0
+    return rows
+
+
+def check(profile: str, run: Path, job, steps: int, rows: int, wall_s: float, peak: float | None, measured: Measured) -> list[dict]:
+    """The rows of one run: its projections at `steps` env steps and `rows` replay rows against what it measured."""
+    cost = job_cost(job, steps, measured)
+    at_rows = replace(job, replay_rows=rows)
+    replay, ckpt = _sizes(run)
+    parts = run_disk(at_rows, measured.replay_per_step, measured.footprint, measured.logs_per_step)
+    compressed = replace(job, replay_rows=_compressed_rows(run))
+    name = str(run)
+    return [_row(profile, name, "hours", cost.value("cpu_hours"), wall_s / 3600),
+            _row(profile, name, "memory", run_memory(at_rows, measured.footprint), peak),
+            _row(profile, name, "replay disk", replay_disk(compressed, measured.replay_per_step, measured.footprint) if replay else None, replay or None),
+            _row(profile, name, "checkpoint disk", parts["checkpoints"], ckpt or None)]
+
+
+def smoke(method: str, root: Path, measured: Measured) -> list[dict]:
+    """Train one smoke run of `method` for real and check it."""
+    spec = RunSpec(method, "walker_walk", 0, "smoke")
+    job = train_job(spec, str(root))
+    t = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "reproduce", "train", "--method", method, "--task", "walker_walk",
+                             "--preset", "smoke", "--run-dir", job.run_dir, "threads=1"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t
+    if os.waitstatus_to_exitcode(status):
+        raise SystemExit(f"check_projection: the smoke run of {method} failed:\n{proc.stderr.read().decode()[-1500:]}")
+    return check("smoke", Path(job.run_dir), job, job.budget, job.replay_rows, wall, usage.ru_maxrss * 1024, measured)
+
+
+def small(run_dir: str, measured: Measured) -> list[dict]:
+    """Check one existing run directory of profile `small` at the point it has reached."""
+    run = Path(run_dir)
+    method, task, profile, variant, seed = run.parts[-5:]
+    spec = RunSpec(method, task, int(seed.removeprefix("seed")), profile)
+    job = train_job(spec)
+    steps = RunDir(run).last_step()
+    with open(run / RunDir.TRAIN) as f:
+        wall = float(list(csv.DictReader(f))[-1]["wall_s"])
+    peaks = re.findall(r"\[checkpoint\] env step ([\d,]+) \| peak memory ([\d.]+) GB", (run / RunDir.LOG).read_text())
+    peak = float(peaks[-1][1]) * 1e9 if peaks else None
+    at = int(peaks[-1][0].replace(",", "")) if peaks else steps
+    return check(profile, run, job, steps, get_task(task).replay_rows(at), wall, peak, measured)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--smoke", nargs="*", default=["moser", "dreamerv2", "drq", "mb_multiview", "sugarl"])
+    p.add_argument("--small", nargs="*", default=[], metavar="RUN_DIR")
+    p.add_argument("--bench", default="results/bench")
+    p.add_argument("--out", default="results/bench/projection_check.json")
+    args = p.parse_args()
+    measured = Measured.load(args.bench)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for method in args.smoke:
+            rows += smoke(method, Path(tmp) / "runs", measured)
+            print(f"[check] smoke {method} trained and measured", flush=True)
+    for run in args.small:
+        rows += small(run, measured)
+    verdict = {True: "yes", False: "NO", None: "not recorded"}
+    for r in rows:
+        fmt = (lambda v: "-" if v is None else f"{v:.3f} h") if r["quantity"] == "hours" else fmt_bytes
+        ratio = "-" if r["ratio"] is None else f"{r['ratio']:.2f}"
+        print(f"{r['profile']:<6} {r['quantity']:<16} projected {fmt(r['projected']):>10} measured {fmt(r['measured']):>10} "
+              f"ratio {ratio:>5} (within {r['factor']}x: {verdict[r['within']]})  {r['run']}")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"factor": FACTOR, "time": time.strftime("%Y-%m-%d %H:%M"),
+                               "load_avg": os.getloadavg(), "rows": rows}, indent=2) + "\n")
+    compared = [r for r in rows if r["within"] is not None]
+    print(f"{sum(r['within'] for r in compared)} of {len(compared)} compared within their factor "
+          f"({len(rows) - len(compared)} not recorded); wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
