@@ -8,6 +8,7 @@ Saves results/bench/baselines.json.
 
     python scripts/bench_baselines.py [--presets small paper] [--methods moser drq] [--updates 3] [--steps 200]
     python scripts/bench_baselines.py --methods drq --precisions fp32 bf16   # both arithmetics side by side
+    python scripts/bench_baselines.py --device cuda --presets paper          # -> baselines_cuda.json (GPU hours)
 """
 from __future__ import annotations
 
@@ -27,15 +28,21 @@ from harness.trainer import run_env
 from reproduce.registry import METHODS, get_method, load, method_config
 
 
-def build(method: str, preset: str, task: str, precision: str = "auto"):
-    """(config, env, agent) for one method at one preset and precision, on the CPU."""
+def build(method: str, preset: str, task: str, precision: str = "auto", device: str = "cpu"):
+    """(config, env, agent) for one method at one preset and precision, its updates on `device`."""
     spec = get_method(method)
     cfg = method_config(method, preset, task=task, precision=precision)
     env = run_env(cfg, spec.env_variant)
-    ctx = context_for(cfg, env, torch.device("cpu"), np.random.default_rng(0), spec.env_variant)
+    ctx = context_for(cfg, env, torch.device(device), np.random.default_rng(0), spec.env_variant)
     # a replay of 20k env steps' rows: enough to sample from, and it fits beside the other agents
     agent = load(spec.agent)(dataclasses.replace(ctx, capacity=min(ctx.capacity, env.task.replay_rows(20_000))))
     return cfg, env, agent
+
+
+def sync(device: str) -> None:
+    """Wait for the device's queued work (CUDA); nothing on the CPU."""
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
 
 
 def collect(env, agent, steps: int, warmup: int = 10) -> float:
@@ -65,12 +72,16 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--precisions", nargs="+", default=["auto"], choices=["auto", "fp32", "bf16"])
-    p.add_argument("--out", default="results/bench/baselines.json")
+    p.add_argument("--device", default="cpu", help="where the updates run: cpu or cuda (rendering stays on the CPU)")
+    p.add_argument("--out", default=None, help="default results/bench/baselines.json (cpu), baselines_cuda.json (cuda)")
     args = p.parse_args()
+    args.out = args.out or f"results/bench/baselines{'' if args.device == 'cpu' else '_' + args.device}.json"
+    if args.device.startswith("cuda") and not torch.cuda.is_available():
+        raise SystemExit("bench_baselines: --device cuda, but torch sees no CUDA device")
     torch.set_num_threads(args.threads)
     results = []
     for preset in args.presets:
-        built = {(m, prec): build(m, preset, args.task, prec) for m in args.methods for prec in args.precisions}
+        built = {(m, prec): build(m, preset, args.task, prec, args.device) for m in args.methods for prec in args.precisions}
         collect_s = {key: collect(env, agent, args.steps) for key, (_, env, agent) in built.items()}
         for _, env, agent in built.values():
             env.close()
@@ -79,8 +90,10 @@ def main() -> None:
             agent.train(1)  # warm-up (first-call allocations)
         for rep in range(args.updates):  # interleaved repetitions: load changes hit every method alike
             for key, (_, _, agent) in built.items():
+                sync(args.device)
                 t = time.perf_counter()
                 agent.train(1)
+                sync(args.device)  # CUDA kernels run asynchronously: time them to their end
                 times[key].append(time.perf_counter() - t)
             print(f"[bench] {preset}: timed repetition {rep + 1}/{args.updates} of {len(built)} agents", flush=True)
         for (m, prec), (cfg, env, _) in built.items():
@@ -89,6 +102,7 @@ def main() -> None:
             agent_steps_per_update = cfg.train_every / max(1, cfg.updates_per_train)
             loop = collect_s[key] + per_update / agent_steps_per_update
             row = {"method": m, "preset": preset, "precision": prec, "task": args.task, "threads": args.threads,
+                   "device": args.device,
                    "s_per_update_median": per_update, "s_per_update_all": times[key],
                    "collect_ms_per_agent_step": 1000 * collect_s[key],
                    "training_loop_env_steps_per_s": env.task.action_repeat / loop,

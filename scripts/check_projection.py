@@ -4,7 +4,8 @@ At smoke it trains each given method on walker_walk for real (`reproduce train -
 one torch thread, one process at a time) and measures its wall time, its peak resident memory
 (os.wait4) and what it left on disk. At `small` it reads finished or unfinished run directories
 (the evidence runs): wall_s of train.csv, the last "[checkpoint] ... peak memory" of log.txt, and
-the replay chunks written compressed, checkpoint.pt and checkpoint.prev.pt on disk. Each is set
+the replay chunks written compressed and checkpoint.pt on disk (the dry run counts it twice, for
+checkpoint.prev.pt). Each is set
 against reproduce/sweep/projection.py's figure for the same run at the env steps and replay rows
 it has, and must lie within FACTOR of it (either way). Saves results/bench/projection_check.json.
 
@@ -51,7 +52,8 @@ def _sizes(run: Path) -> tuple[float, float]:
         with zipfile.ZipFile(chunk) as z:
             if all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist()):
                 replay += chunk.stat().st_size
-    ckpt = sum((run / n).stat().st_size for n in (RunDir.CHECKPOINT, RunDir.PREVIOUS) if (run / n).exists())
+    # checkpoint.pt alone: checkpoint.prev.pt may predate the first update (no optimiser state yet)
+    ckpt = (run / RunDir.CHECKPOINT).stat().st_size if (run / RunDir.CHECKPOINT).exists() else 0
     return replay, ckpt
 
 
@@ -75,7 +77,7 @@ def check(profile: str, run: Path, job, steps: int, rows: int, wall_s: float, pe
     return [_row(profile, name, "hours", cost.value("cpu_hours"), wall_s / 3600),
             _row(profile, name, "memory", run_memory(at_rows, measured.footprint), peak),
             _row(profile, name, "replay disk", replay_disk(compressed, measured.replay_per_step, measured.footprint) if replay else None, replay or None),
-            _row(profile, name, "checkpoint disk", parts["checkpoints"], ckpt or None)]
+            _row(profile, name, "checkpoint disk", parts["checkpoints"] and parts["checkpoints"] / 2, ckpt or None)]
 
 
 def smoke(method: str, root: Path, measured: Measured) -> list[dict]:
@@ -96,13 +98,14 @@ def smoke(method: str, root: Path, measured: Measured) -> list[dict]:
 def small(run_dir: str, measured: Measured) -> list[dict]:
     """Check one existing run directory of profile `small` at the point it has reached."""
     run = Path(run_dir)
-    method, task, profile, variant, seed = run.parts[-5:]
-    spec = RunSpec(method, task, int(seed.removeprefix("seed")), profile)
-    job = train_job(spec)
+    method, task, profile, _, seed = run.parts[-5:]
     steps = RunDir(run).last_step()
+    # the run as if its budget were what it has trained: its seed steps and evaluations so far
+    job = train_job(RunSpec(method, task, int(seed.removeprefix("seed")), profile, (f"total_env_steps={steps}",)))
     with open(run / RunDir.TRAIN) as f:
         wall = float(list(csv.DictReader(f))[-1]["wall_s"])
-    peaks = re.findall(r"\[checkpoint\] env step ([\d,]+) \| peak memory ([\d.]+) GB", (run / RunDir.LOG).read_text())
+    log = run / RunDir.LOG  # the sweep's copy of the run's output (`reproduce train` prints it instead)
+    peaks = re.findall(r"\[checkpoint\] env step ([\d,]+) \| peak memory ([\d.]+) GB", log.read_text() if log.exists() else "")
     peak = float(peaks[-1][1]) * 1e9 if peaks else None
     at = int(peaks[-1][0].replace(",", "")) if peaks else steps
     return check(profile, run, job, steps, get_task(task).replay_rows(at), wall, peak, measured)
@@ -116,13 +119,11 @@ def main() -> None:
     p.add_argument("--out", default="results/bench/projection_check.json")
     args = p.parse_args()
     measured = Measured.load(args.bench)
-    rows = []
+    rows = [row for run in args.small for row in small(run, measured)]  # first: a bad directory fails at once
     with tempfile.TemporaryDirectory() as tmp:
         for method in args.smoke:
             rows += smoke(method, Path(tmp) / "runs", measured)
             print(f"[check] smoke {method} trained and measured", flush=True)
-    for run in args.small:
-        rows += small(run, measured)
     verdict = {True: "yes", False: "NO", None: "not recorded"}
     for r in rows:
         fmt = (lambda v: "-" if v is None else f"{v:.3f} h") if r["quantity"] == "hours" else fmt_bytes

@@ -78,7 +78,9 @@ def test_paper_dry_run_plans_each_run_once(tmp_path, capsys):
         "fig1": 7, "fig3": 96, "fig4": 96, "fig5a": 64, "fig5b": 64, "fig6": 0, "fig7": 16, "table1": 0, "table2": 0, "total": 336}
     assert rows["total"][3] == "328,000,000" and rows["total"][5] == "2,000*"
     assert "fig1" in out and "not projected" in out and not (tmp_path / "r").exists()
-    assert cli.main(["paper", "--tasks", "walker_walk", "--dry-run"]) == 2
+    with pytest.raises(SystemExit) as refused:  # the paper is every task
+        cli.main(["paper", "--tasks", "walker_walk", "--dry-run"])
+    assert refused.value.code == 2
 
 
 def test_plot_draws_each_profile_apart(tmp_path, capsys):
@@ -114,3 +116,18 @@ def test_paper_collect_only_writes_each_experiments_results(tmp_path, capsys):
     assert sorted(set(tidy["task"])) == ["cheetah_run", "quadruped_run", "reacher_easy", "walker_walk"]
     assert (tmp_path / "figs" / "fig3.png").exists() and "4 runs collected" in out
     assert not (tmp_path / "results" / "fig1.csv").exists()  # Fig. 1's pipeline would train: not run by collect-only
+
+
+def test_runs_per_job_divides_gpu_hours_by_the_measured_speedup(tmp_path, capsys):
+    argv = ["fig3", "--profile", "paper", "--seeds", "1", "--methods", "moser", "--dry-run", "--bench", str(tmp_path),
+            "--runs-per-job", "2"]
+    assert cli.main(argv) == 0
+    # 24.39 GPU hours (the published reference, above) over 2 runs as fast as alone: 12.2, labelled a lower bound
+    assert "with --runs-per-job 2: 12.2 GPU hours if 2 runs sharing one GPU each run as fast as alone: a lower bound" \
+        in capsys.readouterr().out
+    (tmp_path / "runs_per_gpu.json").write_text(json.dumps({"results": [
+        {"method": "moser", "preset": "paper", "runs": 1, "speedup": 1.0},
+        {"method": "moser", "preset": "paper", "runs": 2, "speedup": 1.6}]}))
+    assert cli.main(argv) == 0
+    # measured: 2 runs together train 1.6 runs' worth, so 24.39 / 1.6 = 15.2 hours
+    assert "with --runs-per-job 2: 15.2 GPU hours: 2 runs on one GPU train 1.60 runs' worth" in capsys.readouterr().out

@@ -216,16 +216,17 @@ def test_dry_run_counts_runs_steps_and_projects_hours(tmp_path: Path):
     # 1,200 env steps of budget train two whole 1,000-step walker episodes: the plan says 2,000 a run.
     assert "2 runs (0 done, 2 to do)" in text and "env steps: 4,000 in total, 4,000 to do" in text
     moser = next(line for line in text.splitlines() if line.strip().startswith("moser "))
-    # moser: 1 run of 2,000 env steps at 50 steps/s = 40 s, and its evaluations: at step 0, at the first
-    # episode end past 600 (1,000) and at the end (2,000), one 1,000-step episode each, acting at 2 env steps
-    # per 20 ms = 30 s: 70 s = 0.0194 h on the CPU; at 200/s on the GPU 0.0028 h (updates only).
+    # moser: 1 run of 2,000 env steps: its 400 seed steps (smoke) collected without updates and its
+    # evaluations (at step 0, at the first episode end past 600, i.e. 1,000, and at the end, 2,000: one
+    # 1,000-step episode each) acting at 2 env steps per 20 ms: 3,400 / 100 = 34 s; the other 1,600 steps
+    # at 50 steps/s = 32 s: 66 s = 0.0183 h on the CPU. The GPU row has no acting rate: 2,000 / 200 = 0.0028 h.
     # Memory: 500 MB measured + 1,002 replay rows (two episodes of 500 steps and their reset rows) x 12,344 B
     # = 512.4 MB. Disk: replay 1,002 x 1,000 B + two checkpoints of 4 MB + 2,000 env steps x 1.5 B of logs = 9.005 MB.
-    assert moser.split()[-6:] == ["0.019", "0.003", "512", "MB", "9.01", "MB"], moser
+    assert moser.split()[-6:] == ["0.018", "0.003", "512", "MB", "9.01", "MB"], moser
     mf = next(line for line in text.splitlines() if line.strip().startswith("mf_multiview"))
     assert mf.split()[-4:] == ["-"] * 4, mf  # no benchmark, no footprint: nothing made up
     total = next(line for line in text.splitlines() if line.strip().startswith("total "))
-    assert total.split()[-6:] == ["0.019+", "0.003+", "512", "MB+", "9.01", "MB+"], total  # '+': leaves mf_multiview out
+    assert total.split()[-6:] == ["0.018+", "0.003+", "512", "MB+", "9.01", "MB+"], total  # '+': leaves mf_multiview out
     assert "local, 2 worker(s) x 1 torch thread(s)" in text and not (tmp_path / "runs").exists()
     fig7 = subprocess.run([sys.executable, "-m", "reproduce", "fig7", "--dry-run", "--profile", "paper", "--seeds", "1"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)

@@ -50,11 +50,13 @@ def at_least(low: float, kind=int):
     return parse
 
 
-def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke") -> None:
+def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke",
+                      tasks: bool = True) -> None:
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
     p.add_argument("--profile", "--preset", dest="profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
-    p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
+    if tasks:
+        p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
     if methods:
         p.add_argument("--methods", nargs="+", default=None, help="restrict to these methods (default: the experiment's)")
     p.add_argument("--runs", default="runs", help="root of the run directories (default runs)")
@@ -163,9 +165,6 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         backend = (f"local, {max(args.workers, args.runs_per_job)} worker(s) x {torch_threads(args)} torch thread(s)" if args.backend == "local" else
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, {args.runs_per_job} run(s) per job, "
                    f"folder {args.runs}/slurm/{experiment}")
-        if args.runs_per_job > 1:
-            backend += (f"; GPU hours above assume one run per GPU: {args.runs_per_job} runs sharing one are not "
-                        "measured yet (scripts/gpu_check.sh)")
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend, args.runs_per_job))
         if experiment in EXPERIMENTS:
             for method, task, label, why in reused_variants(experiment, args.profile, args.tasks, getattr(args, "methods", None),

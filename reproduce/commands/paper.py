@@ -70,11 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     """`reproduce paper [--profile P] [--dry-run] [sweep options]`."""
     p = argparse.ArgumentParser(prog="reproduce paper", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    selection_options(p, methods=False)
+    selection_options(p, methods=False, tasks=False)  # the paper is every task: `reproduce <experiment> --tasks` restricts one
     sweep_options(p)
     args = p.parse_args(argv)
-    if args.tasks:
-        return refuse("reproduce paper", ExperimentError("--tasks: the paper is every task; use reproduce <experiment> --tasks"))
+    args.tasks = args.methods = None
     try:
         seeds = SEEDS[args.profile] if args.seeds is None else args.seeds
         specs, jobs = planned(args.profile, args.seeds, args.runs, here=args.backend == "local")

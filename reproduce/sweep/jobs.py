@@ -55,6 +55,8 @@ class Job:
     """Replay rows the run holds at its end (the dry run's memory and disk; 0: not a trainer run)."""
     eval_env_steps: int = 0
     """Env steps of its evaluation episodes over the whole budget (the dry run's hours)."""
+    seed_env_steps: int = 0
+    """Its first env steps, collected without updates (the dry run's hours)."""
 
     @property
     def name(self) -> str:
@@ -95,7 +97,7 @@ def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
     label = f"{run.method}/{run.task}/{run.variant or 'default'}/seed{run.seed}"
     return Job(run.run_dir(root), "reproduce.sweep.jobs:train_run", tuple(kwargs.items()),
                tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, "DONE", label,
-               get_task(cfg.task).replay_capacity(cfg), evaluation_env_steps(cfg, budget))
+               get_task(cfg.task).replay_capacity(cfg), evaluation_env_steps(cfg, budget), cfg.seed_env_steps)
 
 
 def evaluation_env_steps(cfg, budget: int) -> int:

@@ -2,9 +2,11 @@
 cost: CPU and GPU hours, memory per run and disk, in units people read. Torch-free.
 
 Every figure comes from a measurement in results/bench/ (docs/experiments.md, "What a sweep costs"):
-- CPU hours: training-loop env steps per second of scripts/bench_baselines.py (walker_walk);
-- GPU hours: the same from scripts/bench_gpu.py (moser_gpu.json) where it was run; otherwise, at
-  `paper`, the published reference PUBLISHED_GPU, labelled as such;
+- CPU hours: training-loop env steps per second of scripts/bench_baselines.py (walker_walk), and
+  its acting rate for the evaluation episodes;
+- GPU hours: the same on CUDA (bench_baselines.py --device cuda, bench_gpu.py) where it was run;
+  otherwise, at `paper`, the published reference PUBLISHED_GPU, labelled as such; with
+  --runs-per-job N, divided by the speedup bench_runs_per_device.py measured for N;
 - memory per run: peak resident memory at the preset plus the replay's rows (bench_footprint.py);
 - disk: the replay's compressed chunks (bench_replay.py), checkpoint.pt and checkpoint.prev.pt
   (bench_footprint.py), the CSVs and logs (bench_footprint.py --logs-from: real runs' bytes).
@@ -24,6 +26,7 @@ REPLAY_BENCH = "replay_compression.json"
 REPLAY_FORMAT = "npz-zlib-6"
 """The chunk format harness/replay.py writes (np.savez_compressed), as scripts/bench_replay.py names it."""
 FOOTPRINT_BENCH = "footprint.json"
+RUNS_PER_GPU_BENCH = "runs_per_gpu.json"
 
 
 @dataclass(frozen=True)
@@ -112,6 +115,16 @@ def load_footprint(bench_dir: str | Path) -> tuple[dict[tuple[str, str], dict], 
     return rows, logs
 
 
+def runs_per_gpu_speedup(bench_dir: str | Path) -> dict[int, tuple[float, str]]:
+    """N -> (how many runs' worth of env steps N runs sharing one GPU train together, what was
+    measured) from scripts/bench_runs_per_device.py's runs_per_gpu.json (empty where not measured)."""
+    out = {}
+    for row in _rows(Path(bench_dir) / RUNS_PER_GPU_BENCH):
+        if {"runs", "speedup"} <= row.keys():
+            out.setdefault(int(row["runs"]), (float(row["speedup"]), f"{row.get('method')} at {row.get('preset')}"))
+    return out
+
+
 def replay_bytes_per_step(bench_dir: str | Path) -> dict[tuple[str, str], float]:
     """(task, 'moving'|'still') -> measured bytes per agent step of a replay chunk in the format
     harness/replay.py writes, of 3-channel 64x64 frames from a moving camera or a still one (empty
@@ -176,11 +189,15 @@ def gpu_rate(method: str, profile: str, bench: dict[tuple[str, str, str], Rate])
     return None
 
 
-def run_hours(env_steps: int, evaluation_steps: float, rate: Rate | None) -> float | None:
-    """Hours of `env_steps` of training and `evaluation_steps` of evaluation episodes at `rate`."""
+def run_hours(env_steps: int, evaluation_steps: float, rate: Rate | None, seed_steps: int = 0) -> float | None:
+    """Hours of `env_steps` of training, the first `seed_steps` of them collection without updates,
+    and `evaluation_steps` of evaluation episodes, at `rate` (acting alone where it was measured)."""
     if rate is None or rate.loop <= 0:
         return None
-    return _hours(env_steps, rate.loop) + (_hours(evaluation_steps, rate.evaluation) if rate.evaluation else 0.0)
+    if not rate.evaluation:  # only the whole loop was measured: every step at its rate
+        return _hours(env_steps, rate.loop)
+    seed_steps = min(seed_steps, env_steps)
+    return _hours(env_steps - seed_steps, rate.loop) + _hours(seed_steps + evaluation_steps, rate.evaluation)
 
 
 def _hours(steps: float, rate: float) -> float:
@@ -259,10 +276,11 @@ def job_cost(job: Job, left: int, measured: Measured) -> Cost:
     """The cost of `job` with `left` env steps to train: hours for those, memory and disk at its end."""
     gpu = gpu_rate(job.method, job.profile, measured.rates)
     evaluation = job.eval_env_steps * left / job.budget if job.budget else 0  # the evaluations still to come
+    seed = max(0, job.seed_env_steps - (job.budget - left))  # seed steps not yet collected
     disk = run_disk(job, measured.replay_per_step, measured.footprint, measured.logs_per_step)
     return Cost.of_run(left, bool(gpu and gpu[1] == "published"),
-                       cpu_hours=run_hours(left, evaluation, measured.rates.get((job.method, job.profile, "cpu"))),
-                       gpu_hours=run_hours(left, evaluation, gpu and gpu[0]), memory=run_memory(job, measured.footprint),
+                       cpu_hours=run_hours(left, evaluation, measured.rates.get((job.method, job.profile, "cpu")), seed),
+                       gpu_hours=run_hours(left, evaluation, gpu and gpu[0], seed), memory=run_memory(job, measured.footprint),
                        disk=None if None in disk.values() else sum(disk.values()))
 
 
@@ -302,12 +320,18 @@ def cost_notes(bench_dir: str | Path, total: Cost, runs_per_job: int = 1) -> lis
                      f"hours from {PUBLISHED_GPU.source} for {PUBLISHED_GPU.experiments}, spread evenly over its "
                      f"{paper_env_steps():,} env steps (docs/experiments.md); scripts/gpu_check.sh measures ours")
     else:
-        lines.append(f"  GPU hours: {bench_dir}/moser_gpu.json where measured; '-': no GPU measurement and no published "
-                     "reference at that profile")
+        lines.append(f"  GPU hours: {bench_dir}/baselines_cuda.json or moser_gpu.json where measured; '-': no GPU "
+                     "measurement and no published reference at that profile")
     if runs_per_job > 1 and total.value("gpu_hours") is not None:
-        lines.append(f"  with --runs-per-job {runs_per_job}: {fmt_hours(total.value('gpu_hours') / runs_per_job)} GPU hours if "
-                     f"{runs_per_job} runs sharing one GPU each run as fast as alone: a lower bound, not measured "
-                     "(docs/experiments.md, choosing N)")
+        shared = runs_per_gpu_speedup(bench_dir).get(runs_per_job)
+        if shared:
+            lines.append(f"  with --runs-per-job {runs_per_job}: {fmt_hours(total.value('gpu_hours') / shared[0])} GPU hours: "
+                         f"{runs_per_job} runs on one GPU train {shared[0]:.2f} runs' worth of env steps "
+                         f"(measured, {shared[1]}: {bench_dir}/{RUNS_PER_GPU_BENCH})")
+        else:
+            lines.append(f"  with --runs-per-job {runs_per_job}: {fmt_hours(total.value('gpu_hours') / runs_per_job)} GPU hours if "
+                         f"{runs_per_job} runs sharing one GPU each run as fast as alone: a lower bound, not measured "
+                         "(scripts/bench_runs_per_device.py; docs/experiments.md, choosing N)")
     lines.append(f"  RAM/run: peak resident memory of one run at its end: measured peak at the preset "
                  f"({bench_dir}/{FOOTPRINT_BENCH}) plus its replay rows in memory; the column's total is the largest run. "
                  "GPU memory: not measured")
