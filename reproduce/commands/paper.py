@@ -44,9 +44,10 @@ def format_paper_plan(profile: str, seeds: int, jobs: dict[str, list[Job]], benc
     measured = Measured.load(bench_dir)
     every = [j for group in jobs.values() for j in group]
     states = {j.run_dir: run_state(j) for j in every}
-    lines = [f"the paper, profile {profile}, {seeds} seed(s): {len(every)} runs, each planned once "
-             "(a run shared with an earlier experiment counts there)", "runs to do per experiment:",
-             cost_header("experiment")]
+    trainer = sum(1 for j in every if j.budget)
+    lines = [f"the paper, profile {profile}, {seeds} seed(s): {trainer} trainer runs and {len(every) - trainer} jobs of "
+             "Fig. 1's pipeline, each planned once (a run shared with an earlier experiment counts there)",
+             "runs to do per experiment:", cost_header("experiment")]
     total = Cost()
     for name, group in jobs.items():
         cost = Cost()

@@ -313,8 +313,8 @@ def cost_header(first: str = "method") -> str:
 def cost_notes(bench_dir: str | Path, total: Cost, runs_per_job: int = 1) -> list[str]:
     """What the columns mean and where each number comes from; the GPU hours with N runs per job."""
     lines = [f"  CPU hours: one run per process at the benchmark's threads: training-loop env steps/s, and acting "
-             f"alone for the evaluation episodes ({bench_dir}/baselines*.json, walker_walk); start-up not counted; "
-             "'-': not measured; '+': leaves out runs not measured"]
+             f"alone for the seed steps and the evaluation episodes ({bench_dir}/baselines*.json, walker_walk); "
+             "start-up not counted; '-': not measured; '+': leaves out runs not measured"]
     if total.gpu_published:
         lines.append(f"  GPU hours *: published reference, not measured here: {PUBLISHED_GPU.gpu_hours:,.0f} {PUBLISHED_GPU.gpu} "
                      f"hours from {PUBLISHED_GPU.source} for {PUBLISHED_GPU.experiments}, spread evenly over its "
