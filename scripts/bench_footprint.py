@@ -2,7 +2,8 @@
 
 For each method and preset, in a fresh process of its own (so one agent's memory does not count
 towards the next): the agent built as the trainer builds it (scripts/bench_baselines.build), a few
-agent steps collected, two updates trained, then
+agent steps collected, the evaluation env built and stepped beside it (a run holds both), two
+updates trained, then
 - peak_rss_bytes: the process's peak resident memory (getrusage), libraries, model, optimiser
   and one update's activations included, the replay's untouched rows not;
 - replay_bytes_per_row: what one more replay row adds in memory (SequenceReplay.bytes_per_row of
@@ -38,14 +39,19 @@ def measure(method: str, preset: str, task: str) -> dict:
     import torch
 
     from bench_baselines import build, collect
+    from reproduce.registry import get_method
     from harness.checkpoint import trainer_state
     from harness.replay import SequenceReplay
     from harness.trainer import peak_memory_bytes
 
+    from harness.trainer import run_env
+
     torch.set_num_threads(1)
     cfg, env, agent = build(method, preset, task)
     collect(env, agent, steps=max(cfg.batch_length + 2, 60) if hasattr(cfg, "batch_length") else 60)
-    env.close()
+    evaluation = run_env(cfg, get_method(method).env_variant, evaluation=True)  # a run holds two envs, as here
+    evaluation.reset(seed=1)
+    evaluation.step(evaluation.action_space.sample())
     agent.train(1)
     agent.train(1)  # the optimiser's state exists only after a step
     buf = io.BytesIO()
