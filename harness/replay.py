@@ -50,6 +50,15 @@ class ReplayMemoryError(MemoryError):
     """The replay will not fit in this machine's available memory."""
 
 
+def chunk_files(directory: str | Path) -> list[tuple[int, int, Path]]:
+    """(first row, end row, path) of each replay chunk in `directory`, in row order."""
+    out = []
+    for path in sorted(Path(directory).glob("chunk_*.npz")):
+        m = _CHUNK.search(path.name)
+        out.append((int(m.group(1)), int(m.group(2)), path))
+    return out
+
+
 def _format_gib(n: float) -> str:
     return f"{n / 2**30:.2f} GiB"
 
@@ -147,9 +156,7 @@ class SequenceReplay:
         """Rebuild the replay from chunks up to `rows` added rows; delete later chunks."""
         directory = Path(directory)
         chunks = []
-        for path in sorted(directory.glob("chunk_*.npz")):
-            m = _CHUNK.search(path.name)
-            start, end = int(m.group(1)), int(m.group(2))
+        for start, end, path in chunk_files(directory):
             if end > rows:
                 path.unlink()  # written after the checkpoint we resume from
             else:

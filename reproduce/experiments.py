@@ -211,21 +211,16 @@ def resolves_to_default(method: str, task: str, profile: str, overrides: list[st
 
 
 def reused_variants(name: str, profile: str, tasks=None, methods=None, here: bool = True) -> list[tuple[str, str, str, str]]:
-    """(method, task, variant label, why) of each variant of experiment `name` that is trained as the
-    default run because its config resolves to the default's (resolves_to_default): what the dry run
-    names, so that a variant missing from the plan is explained."""
+    """(method, task, variant label, why) of each variant of experiment `name` that cell_runs trains as
+    the default run because its config resolves to the default's (resolves_to_default): what the dry
+    run names, so that a variant missing from the plan is explained."""
     out = []
     for cell in get_experiment(name).cells:
-        for method in cell.methods:
-            for task in cell.tasks:
-                if (methods is not None and method not in methods) or (tasks is not None and task not in tasks):
-                    continue
-                for label, overrides in cell.variants:
-                    extra = [*overrides, *([f"total_env_steps={cell.budget[profile]}"] if profile in cell.budget else [])]
-                    if cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra, here):
-                        anywhere = resolves_to_default(method, task, profile, extra, here=False)
-                        out.append((method, task, label, "the same settings" if anywhere else
-                                    "its precision computes as the default's on this machine (auto is fp32 here)"))
+        anywhere = {(r.method, r.task, r.setting) for r in cell_runs(cell, profile, 1, tasks, methods, here=False) if r.setting}
+        for r in cell_runs(cell, profile, 1, tasks, methods, here):
+            if r.setting:
+                out.append((r.method, r.task, r.setting, "the same settings" if (r.method, r.task, r.setting) in anywhere
+                            else "its precision computes as the default's on this machine (auto is fp32 here)"))
     return out
 
 

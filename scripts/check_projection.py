@@ -27,6 +27,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from harness.envs.tasks import get_task
+from harness.replay import chunk_files
 from harness.rundir import RunDir
 from reproduce.registry import RunSpec
 from reproduce.sweep.jobs import train_job
@@ -34,7 +35,7 @@ from reproduce.sweep.projection import Measured, fmt_bytes, job_cost, replay_dis
 
 FACTOR = {"hours": 3.0, "memory": 1.5, "replay disk": 1.5, "checkpoint disk": 1.25}
 """Measured over projected must lie in [1/f, f]. Hours vary most: the benchmark's machine and load
-are not the run's, and its loop leaves out evaluation episodes and start-up."""
+are not the run's, and the projection leaves out start-up."""
 
 
 def _row(profile: str, run: str, quantity: str, projected: float | None, measured: float | None) -> dict:
@@ -45,34 +46,26 @@ def _row(profile: str, run: str, quantity: str, projected: float | None, measure
             "ratio": ratio, "factor": FACTOR[quantity], "within": ok}
 
 
-def _sizes(run: Path) -> tuple[float, float]:
-    """(bytes of the replay chunks written compressed, bytes of checkpoint.pt + checkpoint.prev.pt)."""
-    replay = 0
-    for chunk in sorted((run / RunDir.REPLAY).glob("chunk_*.npz")):
+def _compressed_replay(run: Path) -> tuple[int, int]:
+    """(bytes, rows) of the replay chunks written compressed: earlier run directories hold
+    uncompressed ones too, which the projection (compressed chunks) does not describe."""
+    size = rows = 0
+    for start, end, chunk in chunk_files(run / RunDir.REPLAY):
         with zipfile.ZipFile(chunk) as z:
             if all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist()):
-                replay += chunk.stat().st_size
-    # checkpoint.pt alone: checkpoint.prev.pt may predate the first update (no optimiser state yet)
-    ckpt = (run / RunDir.CHECKPOINT).stat().st_size if (run / RunDir.CHECKPOINT).exists() else 0
-    return replay, ckpt
-
-
-def _compressed_rows(run: Path) -> int:
-    rows = 0
-    for chunk in (run / RunDir.REPLAY).glob("chunk_*.npz"):
-        a, b = map(int, re.findall(r"\d{10}", chunk.name))
-        with zipfile.ZipFile(chunk) as z:
-            rows += (b - a) if all(i.compress_type == zipfile.ZIP_DEFLATED for i in z.infolist()) else 0
-    return rows
+                size, rows = size + chunk.stat().st_size, rows + end - start
+    return size, rows
 
 
 def check(profile: str, run: Path, job, steps: int, rows: int, wall_s: float, peak: float | None, measured: Measured) -> list[dict]:
     """The rows of one run: its projections at `steps` env steps and `rows` replay rows against what it measured."""
     cost = job_cost(job, steps, measured)
     at_rows = replace(job, replay_rows=rows)
-    replay, ckpt = _sizes(run)
+    replay, compressed_rows = _compressed_replay(run)
+    # checkpoint.pt alone: checkpoint.prev.pt may predate the first update (no optimiser state yet)
+    ckpt = (run / RunDir.CHECKPOINT).stat().st_size if (run / RunDir.CHECKPOINT).exists() else 0
     parts = run_disk(at_rows, measured.replay_per_step, measured.footprint, measured.logs_per_step)
-    compressed = replace(job, replay_rows=_compressed_rows(run))
+    compressed = replace(job, replay_rows=compressed_rows)
     name = str(run)
     return [_row(profile, name, "hours", cost.value("cpu_hours"), wall_s / 3600),
             _row(profile, name, "memory", run_memory(at_rows, measured.footprint), peak),

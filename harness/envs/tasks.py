@@ -151,9 +151,8 @@ class TaskSpec:
         return -(-int(total_env_steps) // episode) * episode
 
     def replay_capacity(self, cfg) -> int:
-        """Replay rows a run of `cfg` (a config or its dict) holds: min(replay_capacity, rows its budget adds)."""
-        total, cap = (cfg["total_env_steps"], cfg["replay_capacity"]) if isinstance(cfg, dict) else (cfg.total_env_steps, cfg.replay_capacity)
-        return min(int(cap), self.replay_rows(total))
+        """Replay rows a run of `cfg` holds: min(cfg.replay_capacity, rows its budget adds)."""
+        return min(cfg.replay_capacity, self.replay_rows(cfg.total_env_steps))
 
     def replay_rows(self, total_env_steps: int) -> int:
         """Replay rows a run with budget `total_env_steps` adds: every episode stores its reset frame

@@ -54,16 +54,17 @@ def format_paper_plan(profile: str, seeds: int, jobs: dict[str, list[Job]], benc
         for c in plan_cost(group, [states[j.run_dir] for j in group], measured).values():
             cost.add(c)
         untimed = [j for j in group if not j.budget and states[j.run_dir].status != "done"]
-        row = cost_row(name, profile, cost) if cost.runs else f"  {name:<15} {profile:<7} {0:>5}  (its runs are planned above)"
         if untimed:  # Fig. 1's MINE jobs: their own pipeline, not projected
-            row = f"  {name:<15} {profile:<7} {len(untimed):>5}  jobs of its own pipeline, not projected (reproduce {name} --dry-run)"
-        lines.append(row)
+            lines.append(f"  {name:<15} {profile:<7} {len(untimed):>5}  jobs of its own pipeline, not projected "
+                         f"(reproduce {name} --dry-run)")
+        else:
+            lines.append(cost_row(name, profile, cost) if cost.runs else f"  {name:<15} {profile:<7} {0:>5}  (its runs are planned above)")
         total.add(cost)
     lines.append(cost_row("total", profile, total))
     lines += cost_notes(bench_dir, total, runs_per_job)
     lines.append("")
     lines.append(format_plan("per method", every, [states[j.run_dir] for j in every], bench_dir, backend,
-                             runs_per_job, list_runs=False, notes=False))
+                             runs_per_job, list_runs=False, notes=False, measured=measured))
     return "\n".join(lines)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 import json
+import operator
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,17 +50,12 @@ PUBLISHED_GPU = PublishedReference(
 def paper_env_steps() -> int:
     """Env steps of the paper's experiments at `paper` with 4 seeds (each run once): what
     PUBLISHED_GPU's hours are spread over. Fig. 1's MINE runs are not trainer runs and not counted."""
-    from reproduce.experiments import paper_experiments, plan
+    from reproduce.experiments import EXPERIMENTS, paper_experiments, plan
     from reproduce.sweep.jobs import train_job
 
-    runs = {r.run_dir(): r for name in paper_experiments() if _kind(name) == "runs" for r in plan(name, "paper", 4, here=False)}
+    runs = {r.run_dir(): r for name in paper_experiments() if EXPERIMENTS[name].kind == "runs"
+            for r in plan(name, "paper", 4, here=False)}
     return sum(train_job(r).budget for r in runs.values())
-
-
-def _kind(name: str) -> str:
-    from reproduce.experiments import EXPERIMENTS
-
-    return EXPERIMENTS[name].kind
 
 
 @dataclass(frozen=True)
@@ -96,21 +92,28 @@ def load_benchmarks(bench_dir: str | Path) -> dict[tuple[str, str, str], Rate]:
     return table
 
 
-def _rows(path: Path) -> list[dict]:
+def _read(path: Path) -> dict:
+    """A benchmark JSON's top level ({} where it is missing or not a JSON object)."""
     try:
-        rows = json.loads(path.read_text()).get("results", [])
-    except (OSError, ValueError, AttributeError):
-        return []
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _rows(path: Path, data: dict | None = None) -> list[dict]:
+    rows = (_read(path) if data is None else data).get("results", [])
     return [r for r in rows if isinstance(r, dict)] if isinstance(rows, list) else []
 
 
 def load_footprint(bench_dir: str | Path) -> tuple[dict[tuple[str, str], dict], float | None]:
     """((method, preset) -> bench_footprint.py's row, CSV-and-log bytes per env step or None)."""
     path = Path(bench_dir) / FOOTPRINT_BENCH
-    rows = {(r["method"], r["preset"]): r for r in _rows(path) if {"method", "preset", "peak_rss_bytes"} <= r.keys()}
+    data = _read(path)
+    rows = {(r["method"], r["preset"]): r for r in _rows(path, data) if {"method", "preset", "peak_rss_bytes"} <= r.keys()}
     try:
-        logs = float(json.loads(path.read_text())["logs"]["bytes_per_env_step"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        logs = float(data["logs"]["bytes_per_env_step"])
+    except (KeyError, TypeError, ValueError):
         logs = None
     return rows, logs
 
@@ -146,7 +149,7 @@ FRAME_BYTES = 3 * 64 * 64
 """The frames bench_replay.py measures: a method's rows scale from them by its own row size."""
 
 
-def replay_disk(job: Job, per_step: dict[tuple[str, str], float], footprint: dict | None = None) -> float | None:
+def replay_disk(job: Job, per_step: dict[tuple[str, str], float], footprint: dict) -> float | None:
     """Bytes the replay of `job` takes on disk when it ends (None when its task was not measured):
     its replay rows times the task's measured bytes per step for its kind of camera (moving for the
     methods that move it, still otherwise, moving where still was not measured), scaled by its rows'
@@ -159,7 +162,7 @@ def replay_disk(job: Job, per_step: dict[tuple[str, str], float], footprint: dic
     rate = per_step.get((task, camera), per_step.get((task, "moving")))
     if not job.replay_rows or rate is None:
         return None
-    row = (footprint or {}).get((job.method, job.profile))
+    row = footprint.get((job.method, job.profile))
     scale = row["replay_bytes_per_row"] / FRAME_BYTES if row else (2 if "multiview" in job.method else 1)
     return job.replay_rows * rate * scale
 
@@ -247,7 +250,7 @@ class Cost:
         self.env_steps += other.env_steps
         self.gpu_published |= other.gpu_published
         for col in COLUMNS:
-            merge = max if col == "memory" else float.__add__
+            merge = max if col == "memory" else operator.add
             self.known[col] = merge(self.known[col], other.known[col])
             self.missing[col] += other.missing[col]
 
@@ -342,15 +345,16 @@ def cost_notes(bench_dir: str | Path, total: Cost, runs_per_job: int = 1) -> lis
 
 
 def format_plan(title: str, jobs: list[Job], states: list[RunState], bench_dir: str | Path, backend: str,
-                runs_per_job: int = 1, list_runs: bool = True, notes: bool = True) -> str:
+                runs_per_job: int = 1, list_runs: bool = True, notes: bool = True, measured: Measured | None = None) -> str:
     """The dry run: runs done / to do, env steps, the cost of the runs to do per method and profile
-    (notes: and where each column comes from), and (list_runs) each run's state."""
+    (notes: and where each column comes from), and (list_runs) each run's state; `measured`: the
+    benchmarks of bench_dir when the caller has them loaded already."""
     todo = [(j, s) for j, s in zip(jobs, states) if s.status != "done"]
     lines = [f"{title}: {len(jobs)} runs ({len(jobs) - len(todo)} done, {len(todo)} to do)"]
     total_steps = sum(s.budget for s in states)
     if total_steps:
         lines.append(f"env steps: {total_steps:,} in total, {sum(max(0, s.budget - s.step) for _, s in todo):,} to do")
-    groups = plan_cost(jobs, states, Measured.load(bench_dir))
+    groups = plan_cost(jobs, states, measured or Measured.load(bench_dir))
     if groups:
         lines.append("projected cost of the runs to do:")
         lines.append(cost_header())
