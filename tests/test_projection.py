@@ -22,13 +22,14 @@ def test_published_gpu_hours_are_spread_over_the_papers_env_steps(tmp_path, caps
     # Fig. 7 4 runs of 500k on Quadruped x 4 seeds = 8M. 328M in all.
     assert paper_env_steps() == 328_000_000
     assert cli.main(["fig3", "--profile", "paper", "--seeds", "1", "--methods", "moser", "--dry-run",
-                     "--bench", str(tmp_path)]) == 0
+                     "--bench", str(tmp_path), "--runs", str(tmp_path / "runs")]) == 0
     out = capsys.readouterr().out
     moser = next(line for line in out.splitlines() if line.strip().startswith("moser "))
     # 4 runs x 1M env steps x 2,000 h / 328M = 24.39 h, marked as the published reference; no CPU benchmark here
     assert moser.split()[-4:] == ["-", "24.4*", "-", "-"], moser
     assert "2,000 RTX 3090 hours from the MOSER paper, appendix D.3" in out
-    assert cli.main(["fig3", "--profile", "smoke", "--methods", "moser", "--dry-run", "--bench", str(tmp_path)]) == 0
+    assert cli.main(["fig3", "--profile", "smoke", "--methods", "moser", "--dry-run", "--bench", str(tmp_path),
+                     "--runs", str(tmp_path / "runs")]) == 0  # runs left by the README's first command count as done
     smoke = next(line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("moser "))
     assert "*" not in smoke  # the paper's hours say nothing about smoke-sized networks
 
@@ -39,13 +40,13 @@ def test_published_gpu_hours_are_spread_over_the_papers_env_steps(tmp_path, caps
     (frozenset(), True, True, 2),                   # a GPU decides auto: torch-free planning cannot tell
     (frozenset(), False, False, 2),                 # planned for other machines (SLURM)
 ])
-def test_precision_plans_one_run_where_auto_is_fp32(monkeypatch, capsys, flags, gpu, here, runs):
+def test_precision_plans_one_run_where_auto_is_fp32(monkeypatch, capsys, tmp_path, flags, gpu, here, runs):
     monkeypatch.setattr(machine, "cpu_flags", lambda: flags)
     monkeypatch.setattr(machine, "nvidia_gpu_visible", lambda: gpu)
     specs = plan("precision", "smoke", here=here)
     assert len({s.run_dir() for s in specs}) == runs
     if runs == 1 and here:
-        assert cli.main(["precision", "--dry-run"]) == 0
+        assert cli.main(["precision", "--dry-run", "--runs", str(tmp_path / "runs")]) == 0
         out = capsys.readouterr().out
         assert "1 runs (0 done, 1 to do)" in out
         assert "moser walker_walk fp32: the default run, trained once" in out and "auto is fp32 here" in out
@@ -120,6 +121,7 @@ def test_paper_collect_only_writes_each_experiments_results(tmp_path, capsys):
 
 def test_runs_per_job_divides_gpu_hours_by_the_measured_speedup(tmp_path, capsys):
     argv = ["fig3", "--profile", "paper", "--seeds", "1", "--methods", "moser", "--dry-run", "--bench", str(tmp_path),
+            "--runs", str(tmp_path / "runs"),
             "--runs-per-job", "2"]
     assert cli.main(argv) == 0
     # 24.39 GPU hours (the published reference, above) over 2 runs as fast as alone: 12.2, labelled a lower bound
