@@ -7,11 +7,14 @@ the critic is Q(z, c, a^m, a^s), and a^s moves the real camera every k steps).
     views     replicate pad `image_pad` then a random crop back to 64x64, independently per sample;
               the soft target averages K views of s', the critic loss sums over M views of s
     replay    the harness's SequenceReplay of single uint8 frames; a transition is a window of
-              frame_stack + 1 rows, with frames before an episode start replaced by its first frame;
-              its `condition` column holds each state's sensory phase (joint camera methods)
-    init      every Linear orthogonal with zero bias (DrQ's utils.weight_init)
+              frame_stack + 1 rows (harness/replay.py sample_transitions), with frames before an
+              episode start replaced by its first frame; its `condition` column holds each state's
+              sensory phase (joint camera methods)
+    init      every Linear orthogonal with zero bias (DrQ's utils.weight_init; its convolutions
+              keep torch's default here)
 The SAC itself is harness/sac.py, the loop is harness/trainer.py. Inputs are 64x64 (the paper's MF
-baselines), not DrQ's 84x84. docs/baselines.md has the fidelity table.
+baselines), not DrQ's 84x84. PixelAgent and PixelConfig hold what DrQ, DrQ-v2 (baselines/drqv2.py)
+and SUGARL share. docs/baselines.md has the fidelity table.
 """
 from __future__ import annotations
 
@@ -25,27 +28,16 @@ from harness.config import RunConfig, SacConfig
 
 
 @dataclass(frozen=True)
-class DrqConfig(RunConfig):
-    """A DrQ run: the run-level settings, the SAC, the pixel encoder and DrQ's augmentation."""
+class PixelConfig(RunConfig):
+    """What the pixel model-free agents share (DrQ, DrQ-v2, SUGARL): the conv stack, the frame stack,
+    the random shift and, for the joint camera methods, the sensory phase."""
 
-    sac: SacConfig = field(default_factory=lambda: SacConfig(
-        hidden=1024, layers=2, batch=512, actor_lr=1e-3, critic_lr=1e-3, alpha_lr=1e-3, init_alpha=0.1,
-        tau=0.01, log_std_min=-10.0, log_std_max=2.0, actor_update_every=2, target_update_every=2))
-    """DrQ's SAC (baselines.md §2.1; the paper's batch 512)."""
     encoder_depth: int = 32
     """Filters of each of the 4 convolutions."""
-    feature_dim: int = 50
-    """Encoder output after Linear + LayerNorm + tanh."""
     frame_stack: int = 3
     """Consecutive frames stacked on the channel axis."""
     image_pad: int = 4
     """Replicate padding of the random shift (shifts of up to +-image_pad pixels)."""
-    k_target: int = 2
-    """K: augmented views of s' whose soft targets are averaged."""
-    m_critic: int = 2
-    """M: augmented views of s whose critic losses are summed."""
-    joint: bool = False
-    """MF-joint: the actor also outputs the sensory action and sees the camera state c."""
     sensor_phase: bool = False
     """Joint camera methods (MF-joint, sugarl_camera): the critic and actor also see where the step
     falls in the sensory period, [a^s applies now, (t mod k) / k], because the env applies a^s only
@@ -54,18 +46,44 @@ class DrqConfig(RunConfig):
     ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"sensor_phase": False}
 
     def sensory_dim(self) -> int:
+        """Size of the sensory part of the action (0: motor actions only)."""
+        return 0
+
+    def sees_camera(self) -> bool:
+        """Whether the features carry the camera state c (and the sensory phase)."""
+        return False
+
+    def check(self) -> None:
+        """Pixel-agent checks (harness.config.validate calls this)."""
+        if self.sensor_phase and not self.sees_camera():
+            raise ValueError("sensor_phase=true needs a joint camera method (mf_joint, sugarl_camera)")
+        super().check()
+
+
+@dataclass(frozen=True)
+class DrqConfig(PixelConfig):
+    """A DrQ run: the run-level settings, the SAC, the pixel encoder and DrQ's augmentation."""
+
+    sac: SacConfig = field(default_factory=lambda: SacConfig(
+        hidden=1024, layers=2, batch=512, actor_lr=1e-3, critic_lr=1e-3, alpha_lr=1e-3, init_alpha=0.1,
+        tau=0.01, log_std_min=-10.0, log_std_max=2.0, actor_update_every=2, target_update_every=2))
+    """DrQ's SAC (baselines.md §2.1; the paper's batch 512)."""
+    feature_dim: int = 50
+    """Encoder output after Linear + LayerNorm + tanh."""
+    k_target: int = 2
+    """K: augmented views of s' whose soft targets are averaged."""
+    m_critic: int = 2
+    """M: augmented views of s whose critic losses are summed."""
+    joint: bool = False
+    """MF-joint: the actor also outputs the sensory action and sees the camera state c."""
+
+    def sensory_dim(self) -> int:
         """Size of the sensory part of the action: the camera's 3 for joint methods, else 0."""
         return 3 if self.joint else 0
 
     def sees_camera(self) -> bool:
         """Whether the encoder's features carry the camera state c (and the sensory phase)."""
         return self.joint
-
-    def check(self) -> None:
-        """DrQ-family checks (harness.config.validate calls this)."""
-        if self.sensor_phase and not self.sees_camera():
-            raise ValueError("sensor_phase=true needs a joint camera method (mf_joint, sugarl_camera)")
-        super().check()
 
 
 # ----- network and augmentation ------------------------------------------------------------------
@@ -90,16 +108,37 @@ def random_shift(pixels, pad: int, generator=None):
     return padded.permute(0, 2, 3, 1)[batch, rows, cols].permute(0, 3, 1, 2)
 
 
-def drq_weight_init(module) -> None:
-    """DrQ's init (denisyarats/drq utils.weight_init): every Linear orthogonal with zero bias;
-    convolutions keep torch's default."""
+def drq_weight_init(module, convs: bool = False) -> None:
+    """Every Linear orthogonal with zero bias (denisyarats/drq and facebookresearch/drqv2
+    utils.weight_init); with `convs`, every Conv2d orthogonal with ReLU gain and zero bias as well
+    (both originals do; this harness's DrQ leaves its convolutions at torch's default)."""
     from torch import nn
 
     for m in module.modules():
         if isinstance(m, nn.Linear):
             nn.init.orthogonal_(m.weight.data)
-            if m.bias is not None:
-                m.bias.data.fill_(0.0)
+        elif convs and isinstance(m, nn.Conv2d):
+            nn.init.orthogonal_(m.weight.data, nn.init.calculate_gain("relu"))
+        else:
+            continue
+        if m.bias is not None:
+            m.bias.data.fill_(0.0)
+
+
+def make_convs(in_channels: int, depth: int, image_size: int):
+    """The DrQ / DrQ-v2 conv stack: 4 convs 3x3 of `depth` filters (strides 2, 1, 1, 1), ReLU,
+    flattened (32 x 35 x 35 at depth 32 on 84 px); returns (module, flat output size)."""
+    import torch
+    from torch import nn
+
+    convs = nn.Sequential(
+        nn.Conv2d(in_channels, depth, 3, stride=2), nn.ReLU(),
+        nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(),
+        nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(),
+        nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(), nn.Flatten())
+    with torch.no_grad():
+        flat = convs(torch.zeros(1, in_channels, image_size, image_size)).shape[-1]
+    return convs, flat
 
 
 def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int, with_camera: bool, extra: int = 3):
@@ -111,13 +150,7 @@ def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int
     class DrqEncoder(nn.Module):
         def __init__(self):
             super().__init__()
-            self.convs = nn.Sequential(
-                nn.Conv2d(in_channels, depth, 3, stride=2), nn.ReLU(),
-                nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(),
-                nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(),
-                nn.Conv2d(depth, depth, 3, stride=1), nn.ReLU(), nn.Flatten())
-            with torch.no_grad():
-                flat = self.convs(torch.zeros(1, in_channels, image_size, image_size)).shape[-1]
+            self.convs, flat = make_convs(in_channels, depth, image_size)
             self.head = nn.Sequential(nn.Linear(flat, feature_dim), nn.LayerNorm(feature_dim), nn.Tanh())
             self.out_dim = feature_dim + (extra if with_camera else 0)
 
@@ -130,36 +163,30 @@ def make_encoder(in_channels: int, depth: int, feature_dim: int, image_size: int
 
 
 # ----- the agent ---------------------------------------------------------------------------------------
-class DrqAgent:
-    """DrQ / MF-multiview / MF-joint behind the trainer's agent interface."""
+class PixelAgent:
+    """What the pixel model-free agents share behind the trainer's contract (harness/agent.py): the
+    frame stack, uniform seeding actions, the replay and its n-step transitions, the sensory phase of
+    the joint camera methods, and the averaging of update scalars. A subclass builds its learner and
+    gives `policy_action`, `train_step`, `checkpoint` and `restore` (DrqAgent: SAC; baselines/drqv2.py:
+    DDPG)."""
 
     metrics: tuple[str, ...] = ("alpha_loss", "batch_reward")
     """train.csv columns this agent reports beyond the trainer's own (harness/trainer.py)."""
 
-    def __init__(self, cfg: DrqConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
-                 device, rng: np.random.Generator, split_heads: bool = False):
+    def __init__(self, cfg: PixelConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
+                 device, rng: np.random.Generator):
         import torch
 
         from harness.envs import get_task
-        from harness.precision import describe, resolve_precision
         from harness.replay import SequenceReplay
-        from harness.sac import SAC
 
         self.cfg, self.motor_dim, self.device, self.rng = cfg, motor_dim, device, rng
         self.sensor_dim = cfg.sensory_dim()
         self.action_dim = motor_dim + self.sensor_dim
         # k of the env the agent acts in: the phase input and its consistency check need it.
         self.sensor_every = cfg.sensor_every or get_task(cfg.task).sensor_every
-        channels, size = pixel_shape[0], pixel_shape[-1]
-        self.encoder = make_encoder(channels * cfg.frame_stack, cfg.encoder_depth, cfg.feature_dim, size, cfg.sees_camera(),
-                                    extra=3 + (2 if cfg.sensor_phase else 0))
-        self.autocast_dtype = resolve_precision(cfg.precision, device)
-        print(f"[precision] encoder, critic and actor updates in {describe(cfg.precision, device)}", flush=True)
-        split = (motor_dim, self.sensor_dim) if split_heads else None
-        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, action_split=split,
-                       device=device, autocast_dtype=self.autocast_dtype)
-        drq_weight_init(self.sac)  # encoder head, actor and critics
-        self.sac.sync_targets()
+        self.state_dim = (3 + (2 if cfg.sensor_phase else 0)) if cfg.sees_camera() else 0
+        """Numbers appended to the image features: c, and the phase's first two when sensor_phase."""
         self.replay = SequenceReplay(capacity, pixel_shape, self.action_dim)
         self.updates = 0
         self._frames: deque = deque(maxlen=cfg.frame_stack)
@@ -196,17 +223,21 @@ class DrqAgent:
             self.replay.add(obs["pixels"], np.zeros(self.action_dim, np.float32), 0.0, True, self.phase(0), obs["camera"])
 
     def begin_evaluation(self, seed: int) -> None:
-        """Evaluation acts with tanh(mean): it draws no random numbers."""
+        """Evaluation acts with the policy's mean: it draws no random numbers."""
 
     def act(self, obs: dict, sensor_due: bool, mode: str) -> np.ndarray:
-        """[motor] or, for MF-joint, [motor, sensory]; uniform motor actions and a still camera while seeding."""
+        """[motor] or [motor, sensory]; uniform motor actions (and seed_sensory_action) while seeding."""
         if self.cfg.sensor_phase and sensor_due != bool(self._t % self.sensor_every == 0):
             raise RuntimeError(f"sensory phase out of step with the env at agent step {self._t} (k={self.sensor_every})")
         if mode == "seed":
             motor = self.rng.uniform(-1, 1, self.motor_dim).astype(np.float32)
             return np.concatenate([motor, self.seed_sensory_action()])
-        action = self.sac.act(self._obs_tensor(obs["pixels"], obs["camera"]), deterministic=(mode == "eval"))
+        action = self.policy_action(self._obs_tensor(obs["pixels"], obs["camera"]), deterministic=(mode == "eval"))
         return action.squeeze(0).cpu().numpy().astype(np.float32)
+
+    def policy_action(self, obs, deterministic: bool):
+        """A (1, action_dim) tensor of the learner's action for one observation (its mean when deterministic)."""
+        raise NotImplementedError
 
     def seed_sensory_action(self) -> np.ndarray:
         """The sensory part of a seeding action: a still camera."""
@@ -220,29 +251,67 @@ class DrqAgent:
             self.replay.add(obs["pixels"], np.asarray(action, np.float32), reward, False, self.phase(self._t), obs["camera"])
 
     def end_episode(self, obs: dict, training: bool) -> dict[str, float]:
-        """Nothing to close: DrQ learns from the replay only."""
+        """Nothing to close: the agent learns from the replay only."""
         return {}
 
     # ----- learning -------------------------------------------------------------------------------
-    def sample_transitions(self, batch: int) -> dict[str, Any]:
-        """(s, a, r, s') from windows of frame_stack + 1 replay rows, with episode-start padding.
+    def sample_transitions(self, batch: int, nstep: int = 1, gamma: float = 1.0, next_k: int | None = None,
+                           step_obs: bool = False) -> dict[str, Any]:
+        """(s_t, a_t, R_t, s_{t+k}) from the replay's n-step transitions (harness/replay.py
+        sample_transitions), k = next_k or nstep, with the states the features append.
 
-        Returns uint8 stacks (B, stack*C, H, W) for s and s', the camera states, the action and reward
-        of the last row, and weight 0 where the last row starts an episode (no transition there).
+        Returns uint8 stacks (B, stack*C, H, W) for s and s' (and s_{t+1} as `step_obs` when asked),
+        their states (camera and phase), the action, the n-step return and discount gamma^n, and
+        weight 0 where the window crosses an episode start (no transition there).
         """
-        L = self.cfg.frame_stack + 1
-        idx = self.replay.sample_indices(batch, L, self.rng)
-        frames = self.replay.pixels[idx]  # (L, B, C, H, W)
-        first = self.replay.is_first[idx]
-        for i in range(1, L):  # frames before an episode's first frame show that first frame
-            starts = first[i] > 0
-            if starts.any():
-                frames[:i, starts] = frames[i, starts][None]
-        stack = lambda rows: np.concatenate(list(rows), axis=1)  # noqa: E731 - (B, stack*C, H, W)
-        camera = self._state(self.replay.camera[idx], self.replay.condition[idx])
-        return {"obs": stack(frames[:-1]), "next_obs": stack(frames[1:]), "camera": camera[-2], "next_camera": camera[-1],
-                "action": self.replay.action[idx[-1]], "reward": self.replay.reward[idx[-1]],
-                "weight": (1.0 - first[-1]).astype(np.float32)}
+        t = self.replay.sample_transitions(batch, self.cfg.frame_stack, self.rng, nstep, gamma)
+        k = nstep if next_k is None else next_k
+        state = lambda j: self._state(self.replay.camera[t.row(j)], self.replay.condition[t.row(j)])  # noqa: E731
+        out = {"obs": t.stack(0), "next_obs": t.stack(k), "camera": state(0), "next_camera": state(k),
+               "action": t.action, "reward": t.reward, "discount": t.discount, "weight": t.weight}
+        if step_obs:
+            out.update(step_obs=t.stack(1), step_camera=state(1))
+        return out
+
+    def train_step(self) -> dict[str, float]:
+        """One gradient update on a fresh batch; returns its scalars."""
+        raise NotImplementedError
+
+    def train(self, updates: int) -> dict[str, float]:
+        """`updates` steps on fresh batches; each scalar is averaged over the steps that report it."""
+        sums: dict[str, float] = {}
+        counts: dict[str, int] = {}
+        for _ in range(updates):
+            for k, v in self.train_step().items():
+                sums[k] = sums.get(k, 0.0) + v
+                counts[k] = counts.get(k, 0) + 1
+            self.updates += 1
+        return {k: v / counts[k] for k, v in sums.items()}
+
+
+class DrqAgent(PixelAgent):
+    """DrQ / MF-multiview / MF-joint behind the trainer's agent interface."""
+
+    def __init__(self, cfg: DrqConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
+                 device, rng: np.random.Generator, split_heads: bool = False):
+        from harness.precision import describe, resolve_precision
+        from harness.sac import SAC
+
+        super().__init__(cfg, motor_dim, pixel_shape, capacity, device, rng)
+        channels, size = pixel_shape[0], pixel_shape[-1]
+        self.encoder = make_encoder(channels * cfg.frame_stack, cfg.encoder_depth, cfg.feature_dim, size, cfg.sees_camera(),
+                                    extra=self.state_dim)
+        self.autocast_dtype = resolve_precision(cfg.precision, device)
+        print(f"[precision] encoder, critic and actor updates in {describe(cfg.precision, device)}", flush=True)
+        split = (motor_dim, self.sensor_dim) if split_heads else None
+        self.sac = SAC(self.encoder.out_dim, self.action_dim, cfg.sac, encoder=self.encoder, action_split=split,
+                       device=device, autocast_dtype=self.autocast_dtype)
+        drq_weight_init(self.sac)  # encoder head, actor and critics
+        self.sac.sync_targets()
+
+    def policy_action(self, obs, deterministic: bool):
+        """SAC's sample, or tanh(mean) when deterministic."""
+        return self.sac.act(obs, deterministic=deterministic)
 
     def _views(self, pixels, camera, n: int) -> list:
         views = [random_shift(pixels, self.cfg.image_pad) for _ in range(n)]
@@ -261,20 +330,11 @@ class DrqAgent:
         return tensors, self._views(obs, cam, self.cfg.m_critic), self._views(nxt, next_cam, self.cfg.k_target)
 
     def update(self, batch: dict, obs_views: list, next_views: list) -> dict[str, float]:
-        """One SAC step on a sampled batch (SUGARL adds its reward first)."""
+        """One SAC step on a sampled batch."""
         return self.sac.update(batch, obs_views, next_views)
 
-    def train(self, updates: int) -> dict[str, float]:
-        """`updates` SAC steps on fresh batches; each scalar is averaged over the steps that report it."""
-        sums: dict[str, float] = {}
-        counts: dict[str, int] = {}
-        for _ in range(updates):
-            batch, obs_views, next_views = self.sac_batch(self.cfg.sac.batch)
-            for k, v in self.update(batch, obs_views, next_views).items():
-                sums[k] = sums.get(k, 0.0) + v
-                counts[k] = counts.get(k, 0) + 1
-            self.updates += 1
-        return {k: v / counts[k] for k, v in sums.items()}
+    def train_step(self) -> dict[str, float]:
+        return self.update(*self.sac_batch(self.cfg.sac.batch))
 
     # ----- checkpointing --------------------------------------------------------------------------
     def checkpoint(self) -> dict:

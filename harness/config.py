@@ -115,11 +115,20 @@ class RunConfig:
     source of truth): 'csv' (nowhere else) or 'tensorboard' (<run>/tensorboard/ event files: the
     scalars, the camera pose, and the videos when save_video=true; the `tensorboard` extra)."""
     camera: CameraConfig = field(default_factory=CameraConfig)
+    eval_camera: str = "learned"
+    """The camera of evaluation episodes: 'learned' (the sensory policy acts, deterministically: the
+    paper's protocol, appendix Fig. 3) or 'start' (held at the start pose: what the release's
+    evaluation measured, since its env.reset() puts the camera back every episode). Fixed-camera
+    methods are the same under both. `reproduce rescore RUN` scores a checkpoint under either."""
 
-    ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"camera.d_min": None}
+    ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"camera.d_min": None, "eval_camera": "learned"}
     """Options added after runs already existed, with the value that computes what those runs did:
     a saved config without the key resumes when the new config has exactly this value. A method's
     config adds its own (added_options() merges them over the class hierarchy)."""
+    CHANGED_DEFAULTS: ClassVar[dict[str, Any]] = {}
+    """Options whose default changed after runs already existed, with the old default: a saved run
+    that holds the old value resumes under it when the new config keeps the new default (the run
+    directory is resumed under its own config, harness/rundir.py RunDir.adopt_changed_defaults)."""
 
     def env_options(self, variant: str) -> dict[str, Any]:
         """Extra make_env arguments a method's config gives its env variant (SUGARL: the fovea)."""
@@ -133,16 +142,27 @@ class RunConfig:
     @classmethod
     def added_options(cls) -> dict[str, Any]:
         """ADDED_OPTIONS of this class and every base, the most derived winning."""
-        merged: dict[str, Any] = {}
-        for klass in reversed(cls.__mro__):
-            merged.update(vars(klass).get("ADDED_OPTIONS", {}))
-        return merged
+        return _merged_class_dict(cls, "ADDED_OPTIONS")
+
+    @classmethod
+    def changed_defaults(cls) -> dict[str, Any]:
+        """CHANGED_DEFAULTS of this class and every base, the most derived winning."""
+        return _merged_class_dict(cls, "CHANGED_DEFAULTS")
+
+
+def _merged_class_dict(cls: type, name: str) -> dict[str, Any]:
+    merged: dict[str, Any] = {}
+    for klass in reversed(cls.__mro__):
+        merged.update(vars(klass).get(name, {}))
+    return merged
 
 # Fields a resumed run may change without being refused: they extend or describe a run but do
 # not change what has been computed so far.
 RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video", "precision", "logger"})
 
 PRECISIONS = ("auto", "fp32", "bf16")
+EVAL_CAMERAS = ("learned", "start")
+"""RunConfig.eval_camera: the evaluation protocols."""
 """Valid values of RunConfig.precision (and of MINE's precision)."""
 class ConfigError(ValueError):
     """A malformed preset name, override or config value."""
@@ -308,7 +328,7 @@ def _check_run_fields(cfg: RunConfig) -> None:
     from harness.envs.camera import OUT_OF_BOUNDS_MODES, RENDER_QUALITIES
 
     choices = {"out_of_bounds": OUT_OF_BOUNDS_MODES, "render_quality": RENDER_QUALITIES,
-               "device": ("auto", "cpu", "cuda"), "precision": PRECISIONS}
+               "device": ("auto", "cpu", "cuda"), "precision": PRECISIONS, "eval_camera": EVAL_CAMERAS}
     for name, valid in choices.items():
         if getattr(cfg, name) not in valid:
             raise ConfigError(f"{name}={getattr(cfg, name)!r} is not one of {', '.join(valid)}")

@@ -4,10 +4,15 @@ GPU is visible. harness/precision.py decides a run's dtype from them; the dry ru
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 CPU_BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 """CPU flags of native bf16 matrix products (AMX tiles, AVX-512 BF16 dot products)."""
+FLAGS_ENV = "REPRODUCE_CPU_BF16_FLAGS"
+"""Set (comma-separated, possibly empty) to replace the CPU's bf16 flags in every decision made from
+them: `REPRODUCE_CPU_BF16_FLAGS=` makes precision 'auto' plan and compute fp32 as on a CPU without
+native bf16 (scripts/check_any_cpu.sh runs the fixture tests so). Other flags are read as they are."""
 
 
 @functools.lru_cache(maxsize=1)
@@ -23,8 +28,18 @@ def _cpuinfo_flags() -> frozenset[str]:
 
 
 def cpu_flags() -> frozenset[str]:
-    """The CPU's feature flags (empty where /proc/cpuinfo is missing, e.g. macOS)."""
-    return _cpuinfo_flags()
+    """The CPU's feature flags (empty where /proc/cpuinfo is missing, e.g. macOS); the bf16 ones
+    replaced by $REPRODUCE_CPU_BF16_FLAGS where it is set."""
+    flags = _cpuinfo_flags()
+    forced = os.environ.get(FLAGS_ENV)
+    if forced is None:
+        return flags
+    chosen = {f.strip() for f in forced.split(",") if f.strip()}
+    unknown = chosen - set(CPU_BF16_FLAGS)
+    if unknown:
+        raise ValueError(f"{FLAGS_ENV}={forced!r} names {', '.join(sorted(unknown))}; it takes a comma-separated "
+                         f"subset of {', '.join(CPU_BF16_FLAGS)} (empty: none)")
+    return (flags - set(CPU_BF16_FLAGS)) | chosen
 
 
 def nvidia_gpu_visible() -> bool:

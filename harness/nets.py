@@ -4,11 +4,11 @@ knows about cameras.
 """
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 from torch import nn
-
-from harness.precision import upcast
 
 
 def mlp(inp: int, hidden: int, layers: int, out: int, act: type[nn.Module] = nn.ELU) -> nn.Sequential:
@@ -53,14 +53,21 @@ class ConvEncoder(nn.Module):
         self.proj = nn.Identity() if flat == embed else nn.Linear(flat, embed)
         self.embed = embed
 
+    def images(self, pixels: torch.Tensor) -> torch.Tensor:
+        """(..., C, H, W) uint8 -> the same shape preprocessed to float in [-0.5, 0.5], in the
+        memory format the convolutions take (channels-last on batches of CHANNELS_LAST_MIN_IMAGES
+        or more); float input is taken as preprocessed."""
+        if self.channels_last and math.prod(pixels.shape[:-3]) >= self.CHANNELS_LAST_MIN_IMAGES:
+            flat = pixels.reshape(-1, *pixels.shape[-3:])
+            # uint8 before preprocess: a quarter of the bytes to move
+            pixels = flat.contiguous(memory_format=torch.channels_last).reshape(pixels.shape)
+        return preprocess(pixels) if pixels.dtype == torch.uint8 else pixels
+
     def forward(self, pixels: torch.Tensor) -> torch.Tensor:
-        """(..., C, H, W) uint8 or float in [-0.5, 0.5] -> (..., embed)."""
-        x = preprocess(pixels) if pixels.dtype == torch.uint8 else pixels
-        lead = x.shape[:-3]
-        x = x.reshape(-1, *x.shape[-3:])
-        if self.channels_last and x.shape[0] >= self.CHANNELS_LAST_MIN_IMAGES:
-            x = x.contiguous(memory_format=torch.channels_last)
-        y = self.proj(self.convs(x))
+        """(..., C, H, W) uint8, or float in [-0.5, 0.5] (images()) -> (..., embed)."""
+        lead = pixels.shape[:-3]
+        x = self.images(pixels)
+        y = self.proj(self.convs(x.reshape(-1, *x.shape[-3:])))
         return y.reshape(*lead, self.embed)
 
 
@@ -85,7 +92,7 @@ class ConvDecoder(nn.Module):
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(..., inp) -> (..., C, 64, 64) pixel means."""
+        """(..., inp) -> (..., C, 64, 64) pixel means (channels-last strides when channels_last)."""
         lead = x.shape[:-1]
         h = self.fc(x.reshape(-1, x.shape[-1]))
         # The first transposed convolution sees a 1x1 input, so it is one matrix product with the
@@ -96,8 +103,45 @@ class ConvDecoder(nn.Module):
         h = h.reshape(-1, first.out_channels, k, k)
         if self.channels_last:
             h = h.contiguous(memory_format=torch.channels_last)
-        y = self.deconvs[1:](h)
+        h = F.relu(h)
+        # Biases are added outside the convolution kernels: oneDNN's transposed convolutions were
+        # up to 7x slower forward and 2x slower backward with one (bf16 worst). Under autocast the
+        # fp32 bias makes the sum fp32, which is also what the image log-likelihood needs.
+        for conv in (self.deconvs[2], self.deconvs[4]):
+            h = F.relu(transposed_conv_stride2(h, conv.weight) + conv.bias.view(-1, 1, 1))
+        last = self.deconvs[6]
+        y = transposed_conv_stride2(h, last.weight) + last.bias.view(-1, 1, 1)
         return y.reshape(*lead, *y.shape[1:])
+
+
+def transposed_conv_stride2(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """F.conv_transpose2d(x, weight, stride=2) without bias; by column phases where the kernel's
+    width is even (column_phase_kernels), else directly."""
+    if weight.shape[-1] % 2:
+        return F.conv_transpose2d(x, weight, None, stride=2)
+    return column_phases_to_image(F.conv_transpose2d(x, column_phase_kernels(weight), None, stride=(2, 1)))
+
+
+def column_phase_kernels(weight: torch.Tensor) -> torch.Tensor:
+    """A stride-2 transposed convolution's kernel (in, out, k, k), k even, as the kernel of its two
+    column phases, (in, 2 * out, k, k/2), output channel (q, c), for stride (2, 1).
+
+    Output column 2n + q of the stride-2 layer is sum_b x[n - b] w[2b + q]: a stride-1 transposed
+    convolution along the columns with kernel w[..., q::2]. One such layer with 2x the output
+    channels does the stride-2 layer's products (the same FLOPs) 2-2.5x faster forward on these
+    CPUs (3 or 8 output channels vectorise badly), and in channels-last memory its output already
+    is the image (column_phases_to_image), so nothing is interleaved.
+    """
+    cin, cout, k, kw = weight.shape
+    assert kw % 2 == 0, kw
+    return weight.reshape(cin, cout, k, kw // 2, 2).permute(0, 4, 1, 2, 3).reshape(cin, 2 * cout, k, kw // 2)
+
+
+def column_phases_to_image(phases: torch.Tensor) -> torch.Tensor:
+    """(N, 2*C, H, W) column phases (channel (q, c)) -> (N, C, H, 2W) image; a view when the
+    phases are channels-last (memory (n, h, w, q, c) is the image's (n, h, 2w + q, c))."""
+    n, c2, h, w = phases.shape
+    return phases.permute(0, 2, 3, 1).reshape(n, h, 2 * w, c2 // 2).permute(0, 3, 1, 2)
 
 
 LOG_2PI = 1.8378770664093453
@@ -105,5 +149,10 @@ LOG_2PI = 1.8378770664093453
 
 def gaussian_image_log_prob(mean: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """log N(target; mean, 1) summed over (C, H, W), constant included (release decoder dist)."""
-    sq = (target - upcast(mean)).pow(2).flatten(-3).sum(-1)  # fp32 even under autocast
+    if mean.dim() >= 3 and mean.shape[-3] > 1 and mean.stride(-3) == 1:
+        # Channels-last means: sum over (H, W, C), their memory order, so the loss, its gradient
+        # and the decoder's backward all run on contiguous memory (the sum is the same terms).
+        mean, target = mean.movedim(-3, -1), target.movedim(-3, -1)
+    # fp32 even under autocast; one fused kernel each way
+    sq = F.mse_loss(mean.float(), target.float(), reduction="none").sum((-3, -2, -1))
     return -0.5 * sq - 0.5 * LOG_2PI * mean.shape[-3:].numel()

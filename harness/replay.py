@@ -1,4 +1,5 @@
-"""Sequence replay of uint8 frames for world-model training (shared by every model-based method).
+"""Sequence replay of uint8 frames: world-model sequences (every model-based method) and n-step
+transitions of stacked frames (the DrQ family, DrQ-v2, SUGARL: sample_transitions).
 
 Rows are stored in arrival order: row t holds o_t, the motor action a_{t-1} and reward r_{t-1}
 that led to it, is_first, the sensory action in effect when o_t was rendered and the camera
@@ -41,6 +42,34 @@ class Batch:
     def reward_weights(self) -> torch.Tensor:
         """The reward loss's per-row weights (see reward_mask)."""
         return (1.0 - self.is_first.float()) if self.reward_mask is None else self.reward_mask.float()
+
+
+@dataclass
+class Transitions:
+    """A batch of n-step transitions of stacked frames (SequenceReplay.sample_transitions)."""
+
+    frames: np.ndarray
+    """(history + nstep, B, C, H, W) uint8 window rows, frames before an episode start replaced by its first."""
+    rows: np.ndarray
+    """(history + nstep, B) the replay rows of the window (for per-row columns: camera, condition)."""
+    history: int
+    """Frames per state."""
+    action: np.ndarray
+    """(B, A) a_t."""
+    reward: np.ndarray
+    """(B,) R_t = sum_{i<n} gamma^i r_{t+i}."""
+    discount: np.ndarray
+    """(B,) gamma^n: the weight of the bootstrap value of s_{t+n}."""
+    weight: np.ndarray
+    """(B,) 1 for a transition inside one episode, 0 for a window that crosses an episode start."""
+
+    def stack(self, k: int) -> np.ndarray:
+        """s_{t+k}: (B, history * C, H, W), its frames oldest first on the channel axis."""
+        return np.concatenate(list(self.frames[k: k + self.history]), axis=1)
+
+    def row(self, k: int) -> np.ndarray:
+        """(B,) the replay row of s_{t+k}'s newest frame."""
+        return self.rows[k + self.history - 1]
 
 
 _CHUNK = re.compile(r"chunk_(\d{10})_(\d{10})\.npz$")
@@ -134,6 +163,34 @@ class SequenceReplay:
             condition=torch.as_tensor(self.condition[idx]).to(device),
             reward_mask=torch.as_tensor(1.0 - true_first).to(device),
         )
+
+    def sample_transitions(self, batch: int, history: int, rng: np.random.Generator, nstep: int = 1,
+                           gamma: float = 1.0) -> Transitions:
+        """`batch` n-step transitions (s_t, a_t, R_t, s_{t+n}) of model-free agents, from uniformly drawn
+        windows of history + nstep consecutive rows (sample_indices).
+
+        Row j of a window holds o, the action that led to it and the reward that came with it, so
+        with H = history: s_t is rows 0..H-1 (o_t in row H-1), a_t is row H's action, the return is
+        R_t = sum_{i<n} gamma^i r[H + i], and s_{t+k} is rows k..k+H-1 (Transitions.stack(k)).
+        Frames before an episode start show that episode's first frame. A window that reaches into
+        another episode between a_t and s_{t+n} (an episode start in rows H..H+n-1) is no
+        transition: weight 0 (DrQ-v2 samples only windows inside one episode,
+        replay_buffer.py:150). Time limits are not terminals: the discount is gamma^n everywhere.
+        """
+        L = history + nstep
+        idx = self.sample_indices(batch, L, rng)
+        frames = self.pixels[idx]  # (L, B, C, H, W)
+        first = self.is_first[idx]
+        for i in range(1, L):  # frames before an episode's first frame show that first frame
+            starts = first[i] > 0
+            if starts.any():
+                frames[:i, starts] = frames[i, starts][None]
+        reward = np.zeros(batch, np.float32)
+        for i in range(nstep):
+            reward += np.float32(gamma**i) * self.reward[idx[history + i]]
+        weight = np.prod(1.0 - first[history:], axis=0).astype(np.float32)
+        return Transitions(frames, idx, history, self.action[idx[history]], reward,
+                           np.full(batch, gamma**nstep, np.float32), weight)
 
     def last(self, n: int) -> dict[str, np.ndarray]:
         """The newest n rows in order (for diagnostics and tests)."""

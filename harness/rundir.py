@@ -166,11 +166,14 @@ def read_csv(path: str | Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-LEARNING_MATH_VERSION = 2
+LEARNING_MATH_VERSION = 3
 """Bumped whenever a change alters what training computes, so results can tell runs apart
 (env.json's `learning_math`; `reproduce claims` flags comparisons across versions).
 1: up to the reward-mask fix (the reward loss also dropped the first row of every sampled window).
-2: the reward loss masks true episode starts only."""
+2: the reward loss masks true episode starts only.
+3: MOSER's default is the release's sensory reward and exploration (AMIM as information gain, log-std
+   in [-2, 5], a camera reset ends the sensory episode; v2's default is the `paper-literal` variant),
+   and SUGARL stands on DrQ-v2 with its own inverse-model trunk (docs/moser.md, docs/baselines.md)."""
 
 
 def learning_math_history(previous: dict[str, Any] | None) -> list[int]:
@@ -189,6 +192,7 @@ def environment_info(device) -> dict[str, Any]:
     """Versions, git sha and device of this run (env.json); `device` is a torch.device."""
     import torch
 
+    from harness.machine import FLAGS_ENV
     from harness.precision import CPU_BF16_FLAGS, cpu_flags, precision_name, resolve_precision
 
     versions = {}
@@ -212,6 +216,7 @@ def environment_info(device) -> dict[str, Any]:
         # What precision='auto' resolves to here (config.json holds the configured precision).
         "auto_precision": precision_name(resolve_precision("auto", device)),
         "cpu_bf16_flags": [f for f in CPU_BF16_FLAGS if f in cpu_flags()],
+        "cpu_bf16_flags_forced": os.environ.get(FLAGS_ENV),  # harness/machine.py: None unless a test set them
     }
 
 
@@ -365,6 +370,33 @@ class RunDir:
         except json.JSONDecodeError as err:
             raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
 
+    def adopt_changed_defaults(self, cfg: Any) -> tuple[Any, list[str]]:
+        """`cfg` with the saved run's old defaults where a default has changed since it was saved
+        (the config class's changed_defaults()) and `cfg` keeps the new one: a run resumes under its
+        own config. Returns (config, the dotted keys adopted); a run without a checkpoint adopts none."""
+        from harness.config import _merge, to_dict, validate
+
+        if not self.has_checkpoint():
+            return cfg, []
+        old = self.saved_config()
+        if old is None:
+            return cfg, []
+        new, default = to_dict(cfg), to_dict(type(cfg)())
+        adopted = {k: v for k, v in type(cfg).changed_defaults().items()
+                   if dotted(old, k) == v and dotted(new, k) == dotted(default, k) != v}
+        if not adopted:
+            return cfg, []
+        nested: dict[str, Any] = {}
+        for key, value in adopted.items():
+            *parents, leaf = key.split(".")
+            node = nested
+            for part in parents:
+                node = node.setdefault(part, {})
+            node[leaf] = value
+        cfg = _merge(cfg, nested)
+        validate(cfg)
+        return cfg, sorted(adopted)
+
     def check_config(self, cfg: Any) -> None:
         """Refuse to resume this run with a config that differs from its saved one.
 
@@ -383,9 +415,9 @@ class RunDir:
         new = to_dict(cfg)
         added = type(cfg).added_options()
         diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES
-                 and not (_dotted(old, k) == "<missing>" and k in added and _dotted(new, k) == added[k])]
+                 and not (dotted(old, k) == "<missing>" and k in added and dotted(new, k) == added[k])]
         if diffs:
-            detail = ", ".join(f"{k}: {_dotted(old, k)!r} -> {_dotted(new, k)!r}" for k in diffs[:8])
+            detail = ", ".join(f"{k}: {dotted(old, k)!r} -> {dotted(new, k)!r}" for k in diffs[:8])
             raise ConfigMismatchError(
                 f"{self.path} holds a run with a different config ({detail}). Use a new run directory, "
                 f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
@@ -438,7 +470,8 @@ class RunDir:
         return RunState("stopped" if started else "not started", step, budget, log)
 
 
-def _dotted(d: dict, dotted: str) -> Any:
-    for part in dotted.split("."):
+def dotted(d: dict, key: str) -> Any:
+    """The value at dotted `key` of a nested dict, or '<missing>'."""
+    for part in key.split("."):
         d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
     return d

@@ -22,9 +22,10 @@ import torch
 from harness import checkpoint
 from harness.agent import check_agent, context_for
 from harness.config import RunConfig, check_env_variant, to_dict
+from harness.evaluation import camera_pose, evaluate
 from harness.loggers import make_logger
 from harness.rundir import (LOCK, ConfigMismatchError, CsvLog, RunDir, atomic_savez, atomic_write_csv, atomic_write_json,
-                            environment_info, learning_math_history, read_csv, trim_csv)
+                            environment_info, learning_math_history, read_csv, trim_csv, dotted)
 
 __all__ = ["Trainer", "train", "episode_seed", "check_run_config", "ConfigMismatchError", "RunFailedError", "RunBusyError",
            "TRAIN_COLUMNS", "EVAL_COLUMNS"]
@@ -122,11 +123,11 @@ class Trainer:
             raise
 
     def _build(self, make_agent, env_variant: str) -> None:
-        cfg = self.cfg
-        if cfg.threads:  # before env.json records the thread count
-            torch.set_num_threads(cfg.threads)
-        check_env_variant(cfg, env_variant)  # before config.json is written
+        if self.cfg.threads:  # before env.json records the thread count
+            torch.set_num_threads(self.cfg.threads)
+        check_env_variant(self.cfg, env_variant)  # before config.json is written
         self._check_config()
+        cfg = self.cfg  # a resumed run's own config (RunDir.adopt_changed_defaults)
         self.device = resolve_device(cfg.device)
         from harness.precision import emulated_bf16_warning
 
@@ -151,6 +152,10 @@ class Trainer:
 
     # ----- run directory ----------------------------------------------------------------------
     def _check_config(self) -> None:
+        self.cfg, adopted = self.rundir.adopt_changed_defaults(self.cfg)
+        if adopted:
+            self._log(f"[resume] this run keeps the defaults it was saved with: {', '.join(f'{k}={dotted(to_dict(self.cfg), k)!r}' for k in adopted)} "
+                      "(the defaults changed since; harness/rundir.py LEARNING_MATH_VERSION)")
         self.rundir.check_config(self.cfg)
         atomic_write_json(self.rundir / RunDir.CONFIG, to_dict(self.cfg))
         env_path = self.rundir / RunDir.ENV
@@ -241,7 +246,7 @@ class Trainer:
         cfg, c, env, agent = self.cfg, self.counters, self.env, self.agent
         obs, info = env.reset(seed=episode_seed(cfg.seed, c.episodes))
         agent.begin_episode(obs, training=True)
-        ep_return, length, poses, train_stats, n_train = 0.0, 0, [info["camera_pose"]], {}, 0
+        ep_return, length, poses, train_stats, n_train = 0.0, 0, [camera_pose(info)], {}, 0
         t0 = time.time()
         while True:
             mode = "seed" if c.env_steps < cfg.seed_env_steps else "train"
@@ -249,7 +254,7 @@ class Trainer:
             obs, reward, terminated, truncated, info = env.step(action)
             agent.observe(obs, action, reward, info, training=True)
             ep_return, length = ep_return + reward, length + 1
-            poses.append(info["camera_pose"])
+            poses.append(camera_pose(info))
             c.agent_steps += 1
             c.env_steps += self.action_repeat
             if c.env_steps >= cfg.seed_env_steps and c.agent_steps % cfg.train_every == 0 and cfg.updates_per_train:
@@ -285,53 +290,25 @@ class Trainer:
                                f"declare them in its `metrics` tuple")
 
     def _evaluate(self, start_wall: float) -> None:
-        """`eval_episodes` deterministic episodes on a separate env with the sensory policy acting."""
-        cfg, c, env, agent = self.cfg, self.counters, self.eval_env, self.agent
-        returns, poses, finals, frames = [], [], [], []
-        for i in range(cfg.eval_episodes):
-            eval_seed = episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True)
-            obs, info = env.reset(seed=eval_seed)
-            agent.begin_evaluation(eval_seed)
-            agent.begin_episode(obs, training=False)
-            total, done = 0.0, False
-            video = cfg.save_video and i == 0
-            if i == 0:  # the first episode's states and actions, for `reproduce viewmap`
-                states, actions = [info["state"]], []
-            while not done:
-                action = agent.act(obs, env.sensor_due, "eval")
-                obs, reward, terminated, truncated, info = env.step(action)
-                agent.observe(obs, action, reward, info, training=False)
-                total += reward
-                poses.append(info["camera_pose"])
-                done = terminated or truncated
-                if i == 0:
-                    states.append(info["state"])
-                    actions.append(action)
-                if video:
-                    frames.append(self._video_frame(obs))
-            agent.end_episode(obs, training=False)
-            if i == 0:
-                path = poses[:]  # the first evaluation episode's camera path, one pose per agent step
-            returns.append(total)
-            finals.append(info["camera_pose"])
-        pose, final = np.mean(poses, axis=0), np.mean(finals, axis=0)
-        row = {"step": c.env_steps, "return": float(np.mean(returns)), "return_std": float(np.std(returns)),
-               "return_min": float(np.min(returns)), "return_max": float(np.max(returns)), "episodes": len(returns),
-               "camera_d": pose[0], "camera_az": pose[1], "camera_el": pose[2],
-               "final_camera_d": final[0], "final_camera_az": final[1], "final_camera_el": final[2],
-               "wall_s": time.time() - start_wall}
+        """`eval_episodes` deterministic episodes on a separate env, the camera as cfg.eval_camera says."""
+        cfg, c = self.cfg, self.counters
+        seeds = [episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True) for i in range(cfg.eval_episodes)]
+        result = evaluate(self.agent, self.eval_env, seeds, cfg.eval_camera, self._video_frame if cfg.save_video else None)
+        row = {**result.row(c.env_steps), "wall_s": time.time() - start_wall}
         self.eval_log.write(row)
         self.logger.log_scalars("eval", c.env_steps, row)
-        self._write_camera_path(path, c.env_steps)
+        self._write_camera_path(result.path, c.env_steps)
         # eval_states.npz: the latest evaluation's first episode, to re-render from other poses.
-        atomic_savez(self.rundir / RunDir.EVAL_STATES, state=np.asarray(states), action=np.asarray(actions, np.float32),
-                     camera_pose=np.asarray([p for p in path], np.float64), step=np.asarray(c.env_steps))
+        atomic_savez(self.rundir / RunDir.EVAL_STATES, state=np.asarray(result.states),
+                     action=np.asarray(result.actions, np.float32), camera_pose=np.asarray(result.path, np.float64),
+                     step=np.asarray(c.env_steps))
         c.evals += 1
         c.next_eval = (c.env_steps // cfg.eval_every_env_steps + 1) * cfg.eval_every_env_steps
-        if frames:
-            self._write_video(frames, c.env_steps)
+        if result.frames:
+            self._write_video(result.frames, c.env_steps)
+        pose = np.array([row["camera_d"], row["camera_az"], row["camera_el"]])
         self._log(f"| eval  | step {c.env_steps:>8,} | R {row['return']:8.1f} +- {row['return_std']:.1f} | "
-                  f"{self._camera_text(pose)} | {len(returns)} episodes")
+                  f"{self._camera_text(pose)} | {len(result.returns)} episodes")
 
     def _camera_text(self, pose: np.ndarray) -> str:
         """The log's camera field: the mean pose, or the fixed MJCF view(s), which have no pose."""

@@ -60,9 +60,11 @@ class IntrinsicConfig:
     """alpha_2: weight of NFP, the next-frame log-likelihood under the decoder (Eq. 5)."""
     frm: float = 1.0
     """alpha_3: weight of FRM, the reward head's prediction (Eq. 6)."""
-    amim_form: str = "posterior_entropy"
-    """'posterior_entropy': r^a = -H(posterior) (paper Eq. 4); 'info_gain': H(prior) - H(posterior)
-    (the release, MOSER.py)."""
+    amim_form: str = "info_gain"
+    """'info_gain': H(prior) - H(posterior), the release's (MOSER.py:506-511, logged
+    `train/sensor_mi_gain`), which the appendix's Fig. 5 plots rising from 0 to about 20 nats: what
+    produced the published numbers. 'posterior_entropy': -H(posterior), Eq. 4 as printed (never
+    positive; the `paper-literal` variant)."""
     source: str = "intrinsic"
     """'intrinsic' (MOSER) or 'env' (the environment reward: the MB-free baseline)."""
 
@@ -77,16 +79,20 @@ class SensoryConfig(SacConfig):
     init_alpha: float = 0.1
     """Initial entropy temperature (appendix Fig. 4 starts at 0.1)."""
     target_entropy: float | None = -3.0
-    terminal_on_reset: bool = False
+    terminal_on_reset: bool = True
     """Whether a camera reset (leaving the box with out_of_bounds='reset') ends the sensory
-    episode without bootstrapping, as in the release. Off by default: the paper's AMIM (-H) and
-    NFP (a log-density with its constant) make r^s negative almost everywhere, so a terminal
-    becomes a reward the policy seeks (measured: half of all reacher blocks ended out of bounds)."""
+    episode without bootstrapping: the release's `sensor_done` (env_wrapper.py:494-504), so "dive,
+    get reset, dive again" forfeits the value of what follows. Off in `paper-literal`: with Eq. 4's
+    -H(posterior) r^s is negative almost everywhere, and a terminal becomes a prize (measured:
+    half of all reacher blocks ended out of bounds)."""
     updates_per_block: int = 1
     """SAC updates after each sensory transition (release `--sensor-policy-update-num 1`)."""
-    log_std_min: float = -5.0
-    log_std_max: float = 2.0
-    """The release uses [-2, 5] (reversed); we keep the usual SAC bounds."""
+    log_std_min: float = -2.0
+    log_std_max: float = 5.0
+    """The release's bounds (models.py, DiagGaussianActor): the initial std is about e^1.5 = 4.5, so
+    early sensory actions saturate near +-1 and the camera random-walks before the policy commits.
+    `paper-literal` keeps the usual SAC bounds [-5, 2] (initial std about 0.22: the camera follows
+    the actor's random initial mean)."""
     reward_baseline: float = 0.0
     """Rate of a running mean subtracted from r^s before the transition is stored (0: off, as
     in the release). r^s rises as the world model trains (walker: AMIM from -44 to -18 nats in
@@ -149,6 +155,10 @@ class MoserConfig(DreamerConfig):
 
     ADDED_OPTIONS: ClassVar[dict[str, Any]] = {"sensory.reward_baseline": 0.0}
     HAS_SENSORY_POLICY: ClassVar[bool] = True
+    CHANGED_DEFAULTS: ClassVar[dict[str, Any]] = {
+        "intrinsic.amim_form": "posterior_entropy", "sensory.log_std_min": -5.0, "sensory.log_std_max": 2.0,
+        "sensory.terminal_on_reset": False}
+    """The defaults before learning math 3 (harness/rundir.py): a run saved with them resumes under them."""
 
     def check(self) -> None:
         """The sensory policy and the intrinsic rewards."""
@@ -205,6 +215,12 @@ PRESETS: dict[str, dict[str, Any]] = {
         "sensory": dict(batch=8, hidden=32),
     },
 }
+
+PAPER_LITERAL: tuple[str, ...] = ("intrinsic.amim_form=posterior_entropy", "sensory.log_std_min=-5",
+                                   "sensory.log_std_max=2", "sensory.terminal_on_reset=false")
+"""The `paper-literal` variant: Eq. 4 as printed (-H(posterior)), with the choices that make it
+trainable (the usual SAC log-std bounds; camera resets bootstrap). Learning math 2's default."""
+
 
 def make_config(preset: str = "paper", overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> MoserConfig:
     """Build a validated MOSER config from a preset name, dotted overrides and keyword fields."""

@@ -19,11 +19,12 @@ from moser.config import IntrinsicConfig
 from moser.rssm import categorical_entropy
 
 
-def amim_reward(post_logits: torch.Tensor, prior_logits: torch.Tensor, form: str = "posterior_entropy") -> torch.Tensor:
-    """AMIM (Eq. 4): -H(s_{t+1} | s_t, a_t, o_{t+1}) averaged over the block's frames.
+def amim_reward(post_logits: torch.Tensor, prior_logits: torch.Tensor, form: str) -> torch.Tensor:
+    """AMIM averaged over the block's frames, in nats; inputs are (k, S, K) logits.
 
-    form='info_gain' gives the release's H(prior) - H(posterior) instead (Eq. 3 without dropping
-    the first term). Inputs are (k, S, K) logits; the result is a scalar in nats.
+    form='info_gain' (the default of IntrinsicConfig): H(prior) - H(posterior), the release's
+    (MOSER.py:506-511), i.e. Eq. 3 without dropping its first term. form='posterior_entropy':
+    Eq. 4 as printed, -H(s_{t+1} | s_t, a_t, o_{t+1}).
     """
     post_h = categorical_entropy(post_logits).mean()
     if form == "posterior_entropy":

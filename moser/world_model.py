@@ -48,15 +48,19 @@ class WorldModel(nn.Module):
         return upcast(self.reward_head(feat).squeeze(-1))
 
     def image_log_prob(self, feat: torch.Tensor, condition: torch.Tensor | None, pixels: torch.Tensor) -> torch.Tensor:
-        """log p(o | s, condition), summed over pixels with the Gaussian constant (nats)."""
-        return gaussian_image_log_prob(self.decode(feat, condition), preprocess(pixels))
+        """log p(o | s, condition), summed over pixels with the Gaussian constant (nats).
+
+        `pixels`: uint8 frames, or frames already preprocessed (ConvEncoder.images)."""
+        target = preprocess(pixels) if pixels.dtype == torch.uint8 else pixels
+        return gaussian_image_log_prob(self.decode(feat, condition), target)
 
     def loss(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float], State]:
         """Negative ELBO of Eq. 1 on a batch; returns the loss, scalars and the posteriors."""
-        embed = self.encoder(batch.pixels)
+        images = self.encoder.images(batch.pixels)  # preprocessed once: the encoder's input and the decoder's target
+        embed = self.encoder(images)
         post, prior = self.rssm.observe(embed, batch.action, batch.is_first)
         feat = self.rssm.feat(post)
-        obs_ll = self.image_log_prob(feat, batch.condition, batch.pixels)
+        obs_ll = self.image_log_prob(feat, batch.condition, images)
         obs_loss = -obs_ll.mean()
         # The reward of a true episode start belongs to no transition: mask it out (and only it).
         valid = batch.reward_weights()

@@ -35,6 +35,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
              "(with --workers/--backend/--dry-run: through the sweep runner)"),
     "mine": ("harness.mine:main", "estimate I(X;Y) with MINE for arrays saved in .npy/.npz files"),
     "views": ("harness.envs.viewgrid:main", "PNG grid of every task from a few camera poses"),
+    "rescore": ("reproduce.analyses.rescore:main", "score a run's checkpoint again with the learned camera and with the "
+                "camera held at the start pose (no training): <run>/rescore.csv"),
     "viewmap": ("reproduce.analyses.viewmap:main", "a MOSER run's intrinsic rewards (and MINE) over a grid of fixed camera poses"),
 }
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from harness.envs.tasks import TASKS, paper_tasks
+from moser.config import PAPER_LITERAL
 from reproduce.registry import ABLATIONS, METHODS, SENSOR_FREQUENCIES, RunSpec
 
 DMC_TASKS = paper_tasks("dmc")
@@ -84,8 +85,38 @@ CAMERA_VARIANTS: tuple[Variant, ...] = (
     # r^s minus its running mean (rate 0.02: about one walker episode of 50 blocks), so that the
     # replay's rewards say where the camera was rather than how old the world model was.
     ("rs-centred", ("sensory.reward_baseline=0.02",)),
+    # The distance floor under Eq. 4 as printed: the control of the degenerate-view finding, whose runs
+    # predate learning math 3 (docs/viewpoints.md).
+    ("paper-literal-dmin1-scale", (*PAPER_LITERAL, "camera.d_min=1", "sensor_scale=0.25,4.5,4.5")),
 )
 """The variants of camera_variants (docs/viewpoints.md)."""
+PAPER_LITERAL_VARIANT: Variant = ("paper-literal", PAPER_LITERAL)
+"""MOSER as the paper's text states it (Eq. 4's -H(posterior)); the default is as its authors ran it."""
+
+
+def start_pose_variant(task: str) -> Variant:
+    """A fixed camera held at the task's start pose, the pose MOSER's camera starts every episode
+    from: the 'camera never moves' control of the camera question (docs/moser.md)."""
+    d, az, el = TASKS[task].start_pose
+    return ("startpose", (f"camera.pose={d:g},{az:g},{el:g}",))
+
+
+def named_variant(name: str, task: str) -> tuple[str, ...]:
+    """The overrides of variant `name` on `task` (`reproduce train --variant NAME`): paper-literal,
+    startpose, an ablation (-amim, -nfp, -frm, -vwm) or one of camera_variants'."""
+    fixed = {label: overrides for label, overrides in (PAPER_LITERAL_VARIANT, *_ABLATION_VARIANTS, *CAMERA_VARIANTS[1:])}
+    if name == "startpose":
+        return start_pose_variant(task)[1]
+    if name not in fixed:
+        raise ExperimentError(f"unknown variant {name!r}; valid: {', '.join(['startpose', *fixed])}")
+    return fixed[name]
+
+
+def _camera_question_cells(tasks: tuple[str, ...]) -> tuple[Cell, ...]:
+    # Per task, since the start pose is the task's own; E1-E3 of docs/moser.md, "The camera question".
+    return tuple(cell for task in tasks for cell in (
+        Cell(("moser",), (task,), (DEFAULT, PAPER_LITERAL_VARIANT, ("-amim", (ABLATIONS["amim"][0],)))),
+        Cell(("dreamerv2",), (task,), (DEFAULT, start_pose_variant(task)))))
 
 EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
     ExperimentSpec("fig1", "Fig. 1 (appendix D.1)", "MINE estimate of I(image; state) per Walker2d viewpoint against "
@@ -159,6 +190,13 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
                    cells=(Cell(("moser",), ("walker_walk",), CAMERA_VARIANTS),),
                    drawer="reproduce.figures.curves:comparison",
                    paper="No counterpart: §5.4 reports that MOSER places the camera closer for cheetah, walker and reacher than for quadruped. The harness's check of the release's sensory setup against a distance floor with a per-axis scale, and against r^s centred by a running mean (docs/viewpoints.md)."),
+    ExperimentSpec("camera_question", "harness (docs/moser.md, The camera question)",
+                   "Does a learned camera beat a fixed one? MOSER as its authors ran it (E1), DreamerV2 with the camera "
+                   "held at MOSER's start pose (E2) and on camera 0, MOSER without AMIM (E3), MOSER as the paper's "
+                   "text states it (paper-literal), on the DMC tasks",
+                   cells=_camera_question_cells(("walker_walk", "reacher_easy", "cheetah_run", "quadruped_run")),
+                   drawer="reproduce.figures.curves:comparison",
+                   paper="Table 1's claim that MOSER beats fixed cameras, asked of the camera's own contribution: the same world model and motor policy with the camera held where MOSER's starts (E2), and MOSER with and without its learned camera's main reward (Table 2's w/o AMIM)."),
 )}
 
 

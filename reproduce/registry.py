@@ -73,12 +73,17 @@ METHODS: dict[str, MethodSpec] = {
         name="mf_multiview", label="MF-multiview", colour="#e377c2", env_variant="multiview",
         config="baselines.drq:DrqConfig", presets="baselines.drq:DRQ_PRESETS", agent="baselines.drq:build_drq",
         paper_section="§5.1, Table 1, Fig. 7", description="DrQ on two fixed views stacked as 6 channels"),
+    "drqv2": MethodSpec(
+        name="drqv2", label="DrQ-v2", colour="#17becf", env_variant="fixed",
+        config="baselines.drqv2:DrqV2Config", presets="baselines.drqv2:DRQV2_PRESETS",
+        agent="baselines.drqv2:build_drqv2", paper_section="not in the paper (SUGARL's backbone; a fixed-camera baseline)",
+        description="DrQ-v2 (DDPG, n-step returns, scheduled exploration std, random shifts) on a fixed camera, 84 px"),
     "sugarl": MethodSpec(
         name="sugarl", label="SUGARL", colour="#ff7f0e", env_variant="fovea",
         config="baselines.sugarl:SugarlConfig", presets="baselines.sugarl:SUGARL_PRESETS",
         agent="baselines.sugarl:build_sugarl", paper_section="§5.1, Table 1",
-        description="SUGARL as the paper runs it: a fovea moved over the fixed camera's frame, sensorimotor reward, "
-                    "motor and sensory heads"),
+        description="SUGARL as the paper runs it: DrQ-v2 with a fovea moved over the fixed camera's frame, an "
+                    "inverse model's sensorimotor reward, motor and sensory heads"),
     "sugarl_camera": MethodSpec(
         name="sugarl_camera", label="SUGARL-camera (ours)", colour="#bcbd22", env_variant="active",
         config="baselines.sugarl:SugarlConfig", presets="baselines.sugarl:SUGARL_CAMERA_PRESETS",

@@ -5,7 +5,7 @@
 # its light files (CSVs, config, env, log, camera path, DONE) to results/evidence/. Killing a lane
 # loses at most one checkpoint interval: the next start resumes every run from its checkpoint.
 #
-#   bash scripts/evidence_lanes.sh start     # two lanes, logs/lane1.log and logs/lane2.log
+#   bash scripts/evidence_lanes.sh start [N] # N lanes (default 2), logs/lane1.log, logs/lane2.log
 #   bash scripts/evidence_lanes.sh status    # each queued run: done / running / step reached
 #   bash scripts/evidence_lanes.sh sync      # copy what every run has logged so far to results/evidence
 #   bash scripts/evidence_lanes.sh stop
@@ -40,6 +40,8 @@ lane() {
     while read -r method task variant seed overrides; do
       local dir; dir=$(run_dir "$method" "$task" "$variant" "$seed")
       [ -f "$dir/DONE" ] && continue
+      # A run finished on an earlier machine: its record is in git, its checkpoints are not here.
+      [ -f "results/evidence/${dir#"$RUNS"/}/DONE" ] && continue
       mkdir -p "$dir"
       exec 9>"$dir/.lane.lock"
       if ! flock -n 9; then exec 9>&-; continue; fi
@@ -63,7 +65,8 @@ lane() {
 case "${1:-}" in
   start)
     mkdir -p logs "$RUNS"
-    for n in lane1 lane2; do
+    for i in $(seq 1 "${2:-2}"); do
+      n=lane$i
       if [ -f "logs/$n.pid" ] && kill -0 "$(cat "logs/$n.pid")" 2>/dev/null; then echo "$n already running"; continue; fi
       nohup bash "$0" _lane "$n" >>"logs/$n.log" 2>&1 &
       echo $! >"logs/$n.pid"; echo "$n started (pid $!, log logs/$n.log)"
@@ -78,7 +81,7 @@ case "${1:-}" in
   status)
     entries | while read -r m t v s _; do
       d=$(run_dir "$m" "$t" "$v" "$s"); state="queued"
-      if [ -f "$d/DONE" ]; then state="done"; elif [ -f "$d/.lane.failed" ]; then state="failed ($d/log.txt)";
+      if [ -f "$d/DONE" ] || [ -f "results/evidence/${d#"$RUNS"/}/DONE" ]; then state="done"; elif [ -f "$d/.lane.failed" ]; then state="failed ($d/log.txt)";
       elif [ -f "$d/eval.csv" ]; then state="at env step $(tail -1 "$d/eval.csv" | cut -d, -f1)"; fi
       printf '%-13s %-14s %-12s seed %s  %s\n' "$m" "$t" "$v" "$s" "$state"
     done ;;

@@ -59,9 +59,14 @@ PR = "tests/test_precision.py::test_drq_sac_bf16_matches_fp32"
 VM = "tests/test_viewmap.py::test_sensory_replay_reward_structure_by_hand tests/test_viewmap.py::test_rank_agreement_with_mine_by_hand"
 P1K = "tests/test_envs.py::test_paper_1k_is_the_paper_scene_with_a_smaller_shadow_map"
 FST = "tests/test_envs.py::test_fast_is_the_paper_scene_without_shadows_or_reflections"
-HS = "tests/test_baselines_drq.py::test_a_head_never_sees_the_other_part_of_the_action tests/test_baselines_drq.py::test_sugarl_agents_are_built_with_split_heads"
+HS = "tests/test_baselines_drq.py::test_a_head_never_sees_the_other_part_of_the_action tests/test_baselines_sugarl.py::test_sugarl_parts_as_the_original"
 PH = "tests/test_baselines_drq.py::test_joint_camera_methods_store_and_see_the_sensory_phase"
-INV = "tests/test_baselines_drq.py::test_sugarl_inverse_loss_ignores_episode_start_rows"
+INV = "tests/test_baselines_sugarl.py::test_diagnostic_metrics_are_the_inverse_loss_and_the_loss_of_predicting_the_batch_mean tests/test_baselines_sugarl.py::test_sugarl_critic_target_by_hand"
+NS = "tests/test_baselines_drqv2.py::test_nstep_return_by_hand_across_episode_ends tests/test_baselines_drqv2.py::test_drqv2_update_trains_the_critic_on_the_nstep_target"
+V2 = "tests/test_baselines_drqv2.py"
+STD = "tests/test_baselines_drqv2.py::test_drqv2_std_schedule_reaches_the_actor_at_the_trainers_agent_step tests/test_baselines_drqv2.py::test_linear_std_by_hand"
+SGT = "tests/test_baselines_sugarl.py::test_sugarl_critic_target_by_hand"
+SGI = "tests/test_baselines_sugarl.py::test_inverse_model_reads_the_conv_maps_of_s_detached_and_of_s_next tests/test_baselines_sugarl.py::test_inverse_trunk_learns_from_the_inverse_loss_only"
 INIT = "tests/test_baselines_drq.py::test_drq_linear_layers_start_orthogonal_with_zero_bias"
 FV = "tests/test_envs_fovea.py"
 CL = "tests/test_claims.py"
@@ -135,13 +140,13 @@ MUTANTS: list[M] = [
     M("drq_shift_range_short", "baselines/drq.py", "oy = torch.randint(0, 2 * pad + 1,", "oy = torch.randint(0, 2 * pad,", DQ, "vertical shifts never reach +pad"),
     M("drq_k_not_averaged", "harness/sac.py", "return torch.stack(targets).mean(0)", "return targets[0]", DQ, "soft target from the first of the K views only"),
     M("drq_m_first_view_only", "harness/sac.py", "for obs in obs_views:", "for obs in obs_views[:1]:", DQ, "critic loss on the first of the M views only"),
-    M("drq_stack_no_padding", "baselines/drq.py", "for i in range(1, L):", "for i in range(2, L):", DQ, "frame stacks reach into the previous episode"),
+    M("drq_stack_no_padding", "harness/replay.py", "for i in range(1, L):", "for i in range(2, L):", DQ, "frame stacks reach into the previous episode"),
     M("heads_see_whole_action", "harness/sac.py", "torch.cat([feat, action[..., lo:hi]], -1)", "torch.cat([feat, action], -1)[..., : feat.shape[-1] + hi - lo]", HS, "a critic head sees the other part of the action"),
     M("actor_heads_mixed", "harness/sac.py", "mu, raw = torch.cat([m for m, _ in parts], -1), torch.cat([r for _, r in parts], -1)", "mu, raw = torch.cat(outs, -1).float().chunk(2, -1)", HS, "the heads' means and log-stds mixed across parts"),
-    M("sugarl_unsplit", "baselines/sugarl.py", "rng, split_heads=True)", "rng, split_heads=False)", HS, "SUGARL built with one critic MLP on the whole action"),
+    M("sugarl_unsplit", "baselines/drqv2.py", "split = (motor_dim, self.sensor_dim) if self.sensor_dim else (motor_dim,)", "split = (self.action_dim,)", HS, "SUGARL built with one critic MLP on the whole action"),
     M("phase_off_by_one", "baselines/drq.py", "self.phase(self._t), obs[\"camera\"])", "self.phase(self._t - 1), obs[\"camera\"])", PH, "the stored phase is the previous state's"),
     M("phase_not_seen", "baselines/drq.py", "return np.concatenate([camera, phase[..., :2]], -1) if self.cfg.sensor_phase else camera", "return np.concatenate([camera, 0 * phase[..., :2]], -1) if self.cfg.sensor_phase else camera", PH, "the critic never sees the phase"),
-    M("inverse_loss_unweighted", "baselines/sugarl.py", "inverse_loss = (weight * per_row).sum() / weight.sum().clamp(min=1.0)", "inverse_loss = per_row.mean()", INV, "the inverse model trains on episode-start rows"),
+    M("inverse_loss_unweighted", "baselines/sugarl.py", "loss = weighted_mean((predicted - motor).pow(2).mean(-1), weight)", "loss = (predicted - motor).pow(2).mean()", INV, "the inverse model trains on episode-start rows"),
     M("drq_default_init", "baselines/drq.py", "        drq_weight_init(self.sac)  #", "        pass  #", INIT, "DrQ keeps torch's default init"),
     M("fovea_threshold_inclusive", "harness/envs/fovea.py", "np.where(a > 0.5, 1, np.where(a < -0.5, -1, 0))", "np.where(a >= 0.5, 1, np.where(a <= -0.5, -1, 0))", FV, "a^s = 0.5 already moves the fovea"),
     M("fovea_axes_swapped", "harness/envs/fovea.py", "out[..., r:r + fov_size, c:c + fov_size] = frames[..., r:r + fov_size, c:c + fov_size]", "out[..., c:c + fov_size, r:r + fov_size] = frames[..., c:c + fov_size, r:r + fov_size]", FV, "the mask puts rows and columns the other way round"),
@@ -149,12 +154,12 @@ MUTANTS: list[M] = [
     M("fovea_pvm_last_only", "harness/envs/fovea.py", "np.maximum.reduce(list(self._pvm))", "self._pvm[-1]", FV, "no persistence of vision: only this step's masked stack"),
     M("fovea_stack_filled_with_first", "harness/envs/fovea.py", "blank = np.zeros_like(self._frame(obs[\"pixels\"]))", "blank = self._frame(obs[\"pixels\"])", FV, "the stack starts with copies of the first frame (active-gym: zeros)"),
     M("fovea_grey_rgb_order", "harness/envs/fovea.py", "np.array([0.114, 0.587, 0.299])", "np.array([0.299, 0.587, 0.114])", FV, "the usual RGB grey, not SUGARL's BGR2GRAY-on-RGB"),
-    M("verdict_either_ci", "reproduce/analyses/claims.py", "if side(fin) == 1 and side(mean) == 1:", "if side(fin) == 1 or side(mean) == 1:", CL, "a per-task win from the final or the mean alone"),
-    M("verdict_any_task", "reproduce/analyses/claims.py", "return HOLDS if all(v == HOLDS for v in verdicts) else UNSURE", "return HOLDS if any(v == HOLDS for v in verdicts) else UNSURE", CL, "one task establishes a claim over every task"),
-    M("verdict_one_seed", "reproduce/analyses/claims.py", "    if len(a) < 2 or len(b) < 2:\n        return UNSURE, text\n", "", CL, "a single seed a side gives a verdict"),
-    M("poi_swapped", "reproduce/analyses/claims.py", 'rly.get_interval_estimates({"pair": (x, y)}', 'rly.get_interval_estimates({"pair": (y, x)}', CL, "probability of improvement of B over A"),
-    M("poi_point_not_ci", "reproduce/analyses/claims.py", "if p[1] > 0.5 and iqm[1] > 0:", "if p[0] > 0.5 and iqm[0] > 0:", CL, "aggregate win judged on point estimates"),
-    M("claims_unfinished_counted", "reproduce/analyses/claims.py", '& (frame["task"] == task)\n                 & frame["done"]]', '& (frame["task"] == task)]', CL, "unfinished runs judged as if finished"),
+    M("verdict_either_ci", "reproduce/analyses/verdicts.py", "holds = (side(fin) == 1) & (side(mean) == 1)", "holds = (side(fin) == 1) | (side(mean) == 1)", CL, "a per-task win from the final or the mean alone"),
+    M("verdict_any_task", "reproduce/analyses/rules.py", "    if all(v == HOLDS for v in verdicts):\n        return HOLDS", "    if any(v == HOLDS for v in verdicts):\n        return HOLDS", CL, "one task establishes a claim over every task"),
+    M("verdict_one_seed", "reproduce/analyses/verdicts.py", "    if min(np.shape(final_a)[-1], np.shape(final_b)[-1]) < MIN_SEEDS:\n        return np.full(np.shape(fin[0]), SHORT_C)\n    holds", "    holds", CL, "the minimum-seed guard dropped: 2 seeds a side give a verdict"),
+    M("poi_swapped", "reproduce/analyses/rules.py", "stats = V.aggregate(x.to_numpy(), y.to_numpy())", "stats = V.aggregate(y.to_numpy(), x.to_numpy())", CL, "probability of improvement of B over A"),
+    M("poi_point_not_ci", "reproduce/analyses/verdicts.py", "np.where((p[1] > 0.5) & (d[1] > 0), HOLDS_C", "np.where((p[0] > 0.5) & (d[0] > 0), HOLDS_C", CL, "aggregate win judged on point estimates"),
+    M("claims_unfinished_counted", "reproduce/analyses/rules.py", '& (frame["task"] == task)\n                 & frame["done"]]', '& (frame["task"] == task)]', CL, "unfinished runs judged as if finished"),
     M("free_nats_per_element", "moser/rssm.py", "    to_prior = categorical_kl(post_logits.detach(), prior_logits).mean()\n    to_post = categorical_kl(post_logits, prior_logits.detach()).mean()\n    if free > 0:\n        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)\n", "    to_prior = categorical_kl(post_logits.detach(), prior_logits)\n    to_post = categorical_kl(post_logits, prior_logits.detach())\n    if free > 0:\n        to_prior, to_post = to_prior.clamp(min=free), to_post.clamp(min=free)\n    to_prior, to_post = to_prior.mean(), to_post.mean()\n", SM, "free nats clamp each KL element before the mean"),
     M("wm_free_nats_dropped", "moser/world_model.py", "self.cfg.kl_balance, self.cfg.free_nats)", "self.cfg.kl_balance, 0.0)", SM, "the world model never passes its free nats"),
     M("eval_motor_sampled", "moser/agent.py", "deterministic=(mode == \"eval\"), generator=self._eval_generator", "deterministic=False, generator=self._eval_generator", SM, "evaluation acts with one motor sample, not the mode"),
@@ -162,8 +167,8 @@ MUTANTS: list[M] = [
     M("camera_obs_raw", "harness/envs/camera_env.py", "cam = self._cam.normalise()", "cam = self._cam.pose.astype(np.float32)", SM, "the policies see the raw camera pose, not the normalised state"),
     M("drq_m_k_swapped", "baselines/drq.py", "self._views(obs, cam, self.cfg.m_critic), self._views(nxt, next_cam, self.cfg.k_target)", "self._views(obs, cam, self.cfg.k_target), self._views(nxt, next_cam, self.cfg.m_critic)", SM, "K views of s and M of s'"),
     M("drq_shared_shift", "baselines/drq.py", "views = [random_shift(pixels, self.cfg.image_pad) for _ in range(n)]", "views = [random_shift(pixels, self.cfg.image_pad)] * n", SM, "every view of a batch shares one shift"),
-    M("sugarl_reward_subtracted", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] - self.scale * r_sm', INV, "the sensorimotor penalty enters the SAC batch as a bonus"),
-    M("sugarl_scale_ignored", "baselines/sugarl.py", 'batch["reward"] + self.scale * r_sm', 'batch["reward"] + r_sm', INV, "the per-task scale is not applied where the reward enters SAC"),
+    M("sugarl_reward_subtracted", "baselines/sugarl.py", 'return batch["reward"] + self.scale * bonus, scalars', 'return batch["reward"] - self.scale * bonus, scalars', INV, "the sensorimotor penalty enters the TD target as a bonus"),
+    M("sugarl_scale_ignored", "baselines/sugarl.py", 'return batch["reward"] + self.scale * bonus, scalars', 'return batch["reward"] + bonus, scalars', INV, "the per-task scale is not applied where the reward enters the TD target"),
     M("fig4_iqm_is_mean", "reproduce/figures/aggregates.py", "metrics.aggregate_iqm(x)", "metrics.aggregate_mean(x)", SM, "Fig. 4's IQM is the mean"),
     M("tidy_seed_is_index", "reproduce/results/collect.py", '"seed": run.seed,', '"seed": len(parts),', SM, "the tidy CSV labels runs by their order, not their seed"),
     M("execute_no_done_check", "reproduce/sweep/jobs.py", "        if rd.is_done():\n            return 0\n", "", SM, "execute (the SLURM path) retrains a finished run"),
@@ -216,6 +221,42 @@ MUTANTS: list[M] = [
     M("plot_pools_profiles", "reproduce/figures/draw.py", "    if len(profiles) == 1:\n        return {profiles[0]: draw(name, frame, out, opts)}", "    if True:\n        return {profiles[0]: draw(name, frame, out, opts)}", "tests/test_projection.py", "`reproduce plot` pools smoke and small seeds into one curve"),
     M("viewmap_strip", "reproduce/figures/viewmap.py", "    ncols = min(3, len(terms))", "    ncols = len(terms)", "tests/test_viewmap.py::test_map_of_smoke_run", "the viewmap's heat maps are a 5:1 strip again"),
     M("joint_critic_min_of_sums", "harness/sac.py", "return torch.min(self.q_parts(nets[0], feat, action), self.q_parts(nets[1], feat, action)).sum(-1)", "return torch.min(self.q_parts(nets[0], feat, action).sum(-1), self.q_parts(nets[1], feat, action).sum(-1))", DQ, "min over twins of the summed heads, not per head"),
+    # --- MOSER as its authors ran it (docs/moser.md): the reward form at its call site, the terminal, the protocols
+    M("amim_form_ignored_at_block", "moser/intrinsic.py", "torch.cat(self.prior_logits), cfg.amim_form).item()", "torch.cat(self.prior_logits), \"posterior_entropy\").item()", BL, "the block scores Eq. 4's -H(posterior) whatever the config says"),
+    M("amim_default_literal", "moser/config.py", '    amim_form: str = "info_gain"', '    amim_form: str = "posterior_entropy"', IN, "the default AMIM is Eq. 4's, not the release's information gain"),
+    M("reset_never_terminal", "moser/agent.py", 'block.terminal = self.cfg.sensory.terminal_on_reset and bool(info.get("sensor_terminal", False))', "block.terminal = False", BL, "a camera reset bootstraps although the config ends the sensory episode"),
+    M("start_eval_moves_camera", "harness/evaluation.py", "            if camera == \"start\" and len(action) > motor_dim:", "            if False:", "tests/test_moser_protocols.py", "eval_camera=start lets the sensory policy move the camera"),
+    M("rescore_other_episodes", "reproduce/analyses/rescore.py", "(evals - 1) * cfg.eval_episodes + i", "evals * cfg.eval_episodes + i", "tests/test_moser_protocols.py::test_rescore_gives_the_runs_own_rows_under_each_protocol", "rescore scores other episodes than the run's last evaluation"),
+    M("old_defaults_not_adopted", "harness/rundir.py", "        if not adopted:\n            return cfg, []", "        if True:\n            return cfg, []", "tests/test_moser_protocols.py::test_a_run_saved_under_the_old_defaults_resumes_under_them", "a run saved under the old defaults is refused (or retrained under new ones)"),
+    # --- the fixture test: bookkeeping exact on any machine, numbers within a stated tolerance
+    M("eval_row_episodes_off", "harness/evaluation.py", '"return_max": float(np.max(r)), "episodes": len(r),', '"return_max": float(np.max(r)), "episodes": len(r) + 1,', "tests/test_layers.py::test_a_run_from_before_the_move_resumes_exactly", "eval.csv counts one episode too many: bookkeeping the fixture holds exactly on any machine"),
+    M("forced_flags_ignored", "harness/machine.py", "    forced = os.environ.get(FLAGS_ENV)\n", "    forced = None\n", "tests/test_precision.py", "REPRODUCE_CPU_BF16_FLAGS is ignored, so check_any_cpu.sh tests one path only"),
+    # --- the claims' verdict rule, its power and the evidence queue (docs/claims.md)
+    M("claims_z_interval", "reproduce/analyses/verdicts.py", "    half = stats.t.ppf(0.5 + level / 2, _df(va, vb, na, nb)) * np.sqrt(va + vb)", "    half = stats.norm.ppf(0.5 + level / 2) * np.sqrt(va + vb)", "tests/test_claims_calibration.py", "a z interval in place of Welch's t"),
+    M("claims_min_seeds_2", "reproduce/analyses/verdicts.py", "MIN_SEEDS = 3\n", "MIN_SEEDS = 2\n", "tests/test_claims_calibration.py::test_better_rule_false_verdicts_within_5_percent_under_the_null", "the per-task rule decides from 2 seeds a side"),
+    M("claims_agg_min_seeds_2", "reproduce/analyses/verdicts.py", "AGG_MIN_SEEDS = 4\n", "AGG_MIN_SEEDS = 2\n", "tests/test_claims_calibration.py::test_aggregate_rule_calibration_at_four_tasks", "the aggregate rule decides where its bootstrap is anti-conservative"),
+    M("claims_power_one_sided", "reproduce/analyses/verdicts.py", "    crit, ncp = stats.t.ppf(1 - alpha / 2, df), np.asarray(delta, float) / se", "    crit, ncp = stats.t.ppf(1 - alpha, df), np.asarray(delta, float) / se", "tests/test_claims_calibration.py::test_seeds_needed_is_cohens_table", "power from a one-sided critical value: too few seeds asked for"),
+    M("claims_power_ncp_without_n", "reproduce/analyses/verdicts.py", "df, se = _df(np.asarray(va, float), np.asarray(vb, float), na, nb), np.sqrt(va + vb)", "df, se = _df(np.asarray(va, float), np.asarray(vb, float), na, nb), np.sqrt(np.square(sa) + np.square(sb))", "tests/test_claims_calibration.py::test_seeds_needed_is_cohens_table", "the noncentrality ignores the seed count"),
+    M("claims_queue_ignores_claim_weight", "reproduce/analyses/next_runs.py", "return math.inf if cost == 0 else (1 / count[unit[0]]) / cost", "return math.inf if cost == 0 else 1 / cost", "tests/test_claims.py::test_next_ranks_claims_settled_per_cpu_hour", "the queue counts each comparison as a whole claim"),
+    M("claims_queue_charges_shared_runs", "reproduce/analyses/next_runs.py", "cost = sum(planner.runs[k].hours for k in unit[2] if k not in taken)", "cost = sum(planner.runs[k].hours for k in unit[2])", "tests/test_claims.py::test_next_counts_a_run_that_claims_share_once", "the queue charges a run two claims share twice"),
+    # --- DrQ-v2 and SUGARL on it (harness/replay.py n-step transitions, baselines/drqv2.py, baselines/sugarl.py)
+    M("nstep_first_reward_only", "harness/replay.py", "        for i in range(nstep):\n            reward +=", "        for i in range(1):\n            reward +=", NS, "the n-step return keeps only r_t"),
+    M("nstep_discount_one_step", "harness/replay.py", "np.full(batch, gamma**nstep, np.float32)", "np.full(batch, gamma, np.float32)", NS, "an n-step bootstrap discounted by gamma, not gamma^n"),
+    M("nstep_crossing_kept", "harness/replay.py", "weight = np.prod(1.0 - first[history:], axis=0).astype(np.float32)", "weight = (1.0 - first[-1]).astype(np.float32)", NS, "n-step windows that cross an episode start count"),
+    M("drqv2_bootstraps_from_s1", "baselines/drqv2.py", "return self.sample_transitions(self.batch, self.nstep, self.cfg.gamma)", "return self.sample_transitions(self.batch, self.nstep, self.cfg.gamma, next_k=1)", NS, "DrQ-v2 bootstraps its n-step return from s_{t+1}"),
+    M("std_on_update_clock", "baselines/drqv2.py", "return linear_std(self.schedule, self.agent_steps)", "return linear_std(self.schedule, self.updates)", STD, "the std schedule runs on updates, not on the trainer's agent steps"),
+    M("std_counts_eval_steps", "baselines/drqv2.py", "        if training:\n            self.agent_steps += 1", "        self.agent_steps += 1", STD, "evaluation steps advance the std schedule"),
+    M("std_schedule_unclipped", "baselines/drqv2.py", "mix = min(max(step / duration, 0.0), 1.0)", "mix = step / duration", STD, "the std keeps falling past the schedule's end"),
+    M("drqv2_actor_on_attached_maps", "baselines/drqv2.py", "rep = rep.detach()  # the actor's trunk", "rep = rep  # the actor's trunk", V2 + "::test_drqv2_actor_learns_on_detached_conv_maps_and_moves_only_its_own_weights", "the actor loss reaches the encoder"),
+    M("drqv2_hard_target", "baselines/drqv2.py", "tp.lerp_(p, self.cfg.tau)", "tp.copy_(p)", V2 + "::test_target_critic_follows_the_critic_by_tau_every_update", "the target critic copied, not Polyak-averaged"),
+    M("drqv2_conv_default_init", "baselines/drqv2.py", "drq_weight_init(net, convs=True)", "drq_weight_init(net)", V2 + "::test_drqv2_encoder_and_init_as_the_original", "DrQ-v2's convolutions keep torch's init"),
+    M("r_sm_per_transition_by_default", "baselines/sugarl.py", 'bonus = weighted_mean(r_sm, weight) if self.cfg.r_sm_mode == "batch_mean" else r_sm', "bonus = r_sm", SGT, "the released batch-mean r_sm applied per transition"),
+    M("r_sm_mean_over_crossing_rows", "baselines/sugarl.py", "weighted_mean(r_sm, weight) if", "r_sm.mean() if", SGT, "the batch mean of r_sm counts windows that are no transition"),
+    M("release_discount_gamma_n", "baselines/sugarl.py", "cfg.gamma ** (self.nstep - 1)", "cfg.gamma ** self.nstep", SGT, "the released target's discount gamma^(n-1) taken as gamma^n"),
+    M("inverse_sees_s_twice", "baselines/sugarl.py", "self.inverse_step(rep.detach(), step_rep,", "self.inverse_step(rep.detach(), rep.detach(),", SGI, "the inverse model reads s twice, not (s, s')"),
+    M("inverse_sees_s_far", "baselines/sugarl.py", 'if "step_obs" in batch:', "if False:", SGI, "with td_target=nstep the inverse model reads s_{t+n}, not s_{t+1}"),
+    M("inverse_trains_encoder", "baselines/sugarl.py", "self.inverse_step(rep.detach(),", "self.inverse_step(rep,", SGI, "the inverse loss reaches the encoder (s not detached)"),
+    M("inverse_trunk_frozen", "baselines/sugarl.py", "torch.optim.Adam(self.inverse.parameters(), lr=cfg.inverse_lr)", "torch.optim.Adam(self.inverse.pred_net.parameters(), lr=cfg.inverse_lr)", SGI, "the inverse model's trunk gets no step from its loss"),
 ]
 
 

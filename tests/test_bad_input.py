@@ -58,6 +58,10 @@ CASES = [
     (["train", "--method", "drq", "--preset", "smoke", "joint=true"], 2, "mf_joint"),
     (["train", "--preset", "smoke", "--run-dir", "{run}", "model.deter=64"], 3, "different config (model.deter"),
     (["train", "--preset", "smoke", "--run-dir", "{file}/run"], 2, "{file}"),
+    (["train", "--preset", "smoke", "--variant", "nope"], 2, "unknown variant 'nope'; valid: startpose, paper-literal"),
+    (["train", "--preset", "smoke", "eval_camera=fixed"], 2, "eval_camera='fixed' is not one of learned, start"),
+    (["rescore", "{tmp}"], 2, "is not a run directory (no config.json)"),
+    (["rescore", "{run}", "--episodes", "0"], 2, "--episodes must be in 1..1000"),
     # ----- experiments (sweeps)
     (["fig9"], 2, "unknown command 'fig9'"),
     (["fig3", "--profile", "huge", "--dry-run"], 2, "unknown profile 'huge'"),
@@ -77,6 +81,9 @@ CASES = [
     (["fig3", "--seeds", "two", "--dry-run"], 2, "argument --seeds: invalid int value: 'two'"),
     (["fig3", "--profile", "smoke", "--runs", "{file}/runs"], 2, "--runs"),
     (["fig3", "--profile", "smoke", "--results", "{file}/results", "--runs", "{tmp}/runs"], 2, "--results"),
+    # An empty or mistyped --runs never replaces a result (the fixture's fig3.csv is hashed before and after).
+    (["fig3", "--profile", "smoke", "--collect-only", "--runs", "{tmp}/no_runs", "--results", "{results}",
+      "--figures", "{tmp}/f"], 2, "none of the 24 runs of fig3 has logged an evaluation under"),
     (["ablation", "--remove", "foo", "--dry-run"], 2, "unknown part 'foo'; valid: vwm"),
     (["status", "fig9"], 2, "unknown experiment 'fig9'"),
     (["status", "fig3", "--profile", "huge"], 2, "unknown profile 'huge'"),

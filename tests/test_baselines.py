@@ -51,8 +51,11 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
     evals = rows(run / "eval.csv")
     assert [int(r["step"]) for r in evals] == [0, 1000, 2000] and all(np.isfinite(float(r["return"])) for r in evals)
     assert int(rows(run / "train.csv")[-1]["updates"]) > 0
-    if method.startswith("sugarl"):  # an agent's declared metric reaches train.csv
-        assert float(rows(run / "train.csv")[-1]["inverse_loss"]) > 0
+    if method.startswith("sugarl"):  # an agent's declared metrics reach train.csv
+        last = rows(run / "train.csv")[-1]
+        assert float(last["inverse_loss"]) > 0 and float(last["motor_action_var"]) > 0 and last["alpha"] == ""
+    if method in ("drqv2", "sugarl", "sugarl_camera"):  # DDPG: a scheduled std, no temperature
+        assert 0 < float(rows(run / "train.csv")[-1]["explore_std"]) < 1
     if METHODS[method].env_variant == "fovea":
         chunk = sorted((run / "replay").glob("chunk_*.npz"))[0]
         with np.load(chunk) as data:

@@ -1,5 +1,6 @@
-"""The DrQ family and SUGARL: augmentation bounds, K/M averaging, frame stacks across episode
-starts, SUGARL's reward and joint critic on hand-made cases, and DrQ's kill -9 and resume."""
+"""The DrQ family: augmentation bounds, K/M averaging, frame stacks across episode starts, the
+per-part critic heads and SUGARL's reward on hand-made cases, and DrQ's kill -9 and resume
+(SUGARL's agent: tests/test_baselines_sugarl.py)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -140,17 +141,6 @@ def test_a_head_never_sees_the_other_part_of_the_action():
     assert not torch.allclose(mu2[:, 2:], mu[:, 2:])
 
 
-@pytest.mark.parametrize("method, sensor_dim", [("sugarl", 2), ("sugarl_camera", 3)])
-def test_sugarl_agents_are_built_with_split_heads(method, sensor_dim):
-    from baselines.sugarl import build_sugarl
-
-    cfg = method_config(method, "smoke")
-    shape = (3, cfg.fovea.obs_size, cfg.fovea.obs_size) if method == "sugarl" else (3, 64, 64)
-    agent = build_sugarl(AgentContext(cfg, 6, shape, 50, torch.device("cpu"), np.random.default_rng(0)))
-    assert agent.sac.action_split == (6, sensor_dim) and len(agent.sac.q1.parts) == 2
-    assert agent.encoder.out_dim == cfg.feature_dim + (5 if method == "sugarl_camera" else 0)  # c and the phase
-
-
 def test_drq_linear_layers_start_orthogonal_with_zero_bias():
     cfg = method_config("drq", "smoke")
     agent = DrqAgent(cfg, 6, (3, 64, 64), 50, torch.device("cpu"), np.random.default_rng(0))
@@ -191,31 +181,6 @@ def test_joint_camera_methods_store_and_see_the_sensory_phase():
         agent.act(obs, sensor_due=True, mode="seed")  # agent step 12: 12 mod 5 != 0
 
 
-def test_sugarl_inverse_loss_ignores_episode_start_rows():
-    from baselines.sugarl import build_sugarl
-
-    cfg = method_config("sugarl_camera", "smoke")
-    agent = build_sugarl(AgentContext(cfg, 2, (3, 64, 64), 50, torch.device("cpu"), np.random.default_rng(0)))
-    seen = {}
-    real_update = agent.sac.update
-    agent.sac.update = lambda batch, o, n: seen.setdefault("batch", batch) and real_update(batch, o, n)
-    B = 4
-    views = [(torch.rand(B, 9, 64, 64), torch.rand(B, 5))]
-    motor = torch.tensor([[0.5, -0.5], [9.0, 9.0], [0.1, 0.2], [-9.0, 9.0]])  # rows 1 and 3 start episodes
-    batch = {"action": torch.cat([motor, torch.zeros(B, 3)], -1), "reward": torch.zeros(B),
-             "weight": torch.tensor([1.0, 0.0, 1.0, 0.0]), "not_done": torch.ones(B)}
-    with torch.no_grad():
-        z = torch.cat([agent.sac.features(views[0]), agent.sac.features(views[0])], -1)
-        predicted = agent.inverse(z)
-    per_row = (predicted - motor).pow(2).mean(-1)
-    expected = (per_row[0] + per_row[2]) / 2  # the weight-0 rows' huge errors do not count
-    out = agent.update(batch, views, views)
-    assert out["inverse_loss"] == pytest.approx(expected.item(), rel=1e-5)
-    # The reward SAC sees: r + scale * r_sm, with SUGARL's walker scale 290 / 500.
-    assert agent.scale == pytest.approx(0.58)
-    assert torch.allclose(seen["batch"]["reward"], 0.58 * -per_row, atol=1e-6)
-
-
 def test_joint_methods_need_their_joint_action():
     cfg = method_config("mf_joint", "smoke")
     assert cfg.joint
@@ -223,4 +188,4 @@ def test_joint_methods_need_their_joint_action():
         from baselines.drq import build_drq
 
         build_drq(AgentContext(cfg, 6, (3, 64, 64), 10, torch.device("cpu"), np.random.default_rng(0)))
-    assert method_config("sugarl", "smoke", task="cheetah_run").joint
+    assert method_config("sugarl", "smoke", task="cheetah_run").sensory_dim() == 2  # SUGARL's fovea action

@@ -261,7 +261,7 @@ def test_variant_shapes_and_views():
         assert env.action_space.shape == (6,) and env.sensor_dim == 0 and not env.sensor_due
         assert obs["pixels"].shape == (3, 64, 64)
         np.testing.assert_array_equal(obs["pixels"], env.render_view(camera="side"))
-        assert np.isnan(info["camera_pose"]).all() and not obs["camera"].any()
+        assert info["camera_pose"] is None and not obs["camera"].any()  # an MJCF view has no free-camera pose
         obs, *_ = env.step(np.zeros(6))
         assert obs["pixels"].shape == (3, 64, 64)
     with env_of("quadruped_run", "fixed") as env:  # DreamerV2/DrQ convention: camera 2

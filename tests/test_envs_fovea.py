@@ -134,6 +134,6 @@ def test_real_env_shows_the_fixed_camera_frame_inside_the_fovea():
         outside = np.ones((48, 48), bool)
         outside[r:r + 30, c:c + 30] = False
         assert np.all(obs["pixels"][:, outside] == 0) and full[outside].any()
-        assert env.sensor_due and np.isnan(info["camera_pose"]).all()
+        assert env.sensor_due and info["camera_pose"] is None
     finally:
         env.close()

@@ -5,12 +5,12 @@ from __future__ import annotations
 import warnings
 
 import gymnasium
-import gymnasium.utils.env_checker as checker
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 from harness.envs import TASKS, make_env
+from harness.evaluation import camera_pose
 from harness.envs.actions import DictActions, split_action
 from harness.envs.registration import registered_ids
 
@@ -28,31 +28,12 @@ def test_every_task_and_variant_is_registered():
     assert {ident for _, _, ident in CASES} <= set(registered_ids())
 
 
-@pytest.fixture
-def nan_is_nan(monkeypatch):
-    """gymnasium's determinism checks compare info with NaN != NaN; info["camera_pose"] of an MJCF
-    view is NaN by contract (it has no free-camera pose: docs/envs.md). Same NaNs in the same places
-    count as equal here; everything else is compared by gymnasium's own data_equivalence."""
-    original = checker.data_equivalence
-
-    def equivalent(a, b, exact: bool = False) -> bool:
-        if isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype.kind == "f" and a.shape == b.shape:
-            if not np.array_equal(np.isnan(a), np.isnan(b)):
-                return False
-            return original(np.nan_to_num(a, nan=0.0), np.nan_to_num(b, nan=0.0), exact)
-        if isinstance(a, dict) and isinstance(b, dict):
-            return a.keys() == b.keys() and all(equivalent(a[k], b[k], exact) for k in a)
-        return original(a, b, exact)
-
-    monkeypatch.setattr(checker, "data_equivalence", equivalent)
-
-
 def _rollout(env, actions, seed: int = 3):
     obs, info = env.reset(seed=seed)
-    out = [(obs["pixels"].copy(), 0.0, info["state"].copy(), np.asarray(info["camera_pose"]).copy())]
+    out = [(obs["pixels"].copy(), 0.0, info["state"].copy(), camera_pose(info).copy())]
     for action in actions:
         obs, reward, _, _, info = env.step(action)
-        out.append((obs["pixels"].copy(), reward, info["state"].copy(), np.asarray(info["camera_pose"]).copy()))
+        out.append((obs["pixels"].copy(), reward, info["state"].copy(), camera_pose(info).copy()))
     return out
 
 
@@ -62,7 +43,7 @@ def _same(a, b) -> bool:
 
 
 @pytest.mark.parametrize("task, variant, ident", CASES, ids=[c[2] for c in CASES])
-def test_gymnasium_make_is_make_env_and_passes_the_checker(task, variant, ident, nan_is_nan):
+def test_gymnasium_make_is_make_env_and_passes_the_checker(task, variant, ident):
     env = gymnasium.make(ident, seed=1, render_quality="fast")
     ref = make_env(task, variant, seed=1, render_quality="fast")
     try:
@@ -81,7 +62,7 @@ def test_gymnasium_make_is_make_env_and_passes_the_checker(task, variant, ident,
 
 
 @pytest.mark.parametrize("variant, sensor", [("active", 3), ("fovea", 2)])
-def test_dict_actions_give_the_flat_trajectory(variant, sensor, nan_is_nan):
+def test_dict_actions_give_the_flat_trajectory(variant, sensor):
     """The same seed and the same actions, given flat and as active-gym's Dict: the same frames,
     rewards, states and camera poses, step by step (k=2, so the camera moves every other step)."""
     kw = dict(seed=5, render_quality="fast", **({"sensor_every": 2} if variant == "active" else {}))

@@ -2,6 +2,8 @@
 directory made by the code before the shared harness moved out of moser/ resumes after it."""
 from __future__ import annotations
 
+import json
+import math
 import shutil
 import subprocess
 import sys
@@ -9,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from moser.config import PAPER_LITERAL
 from runtools import rows, run_train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,18 +32,66 @@ def test_layer_contracts_hold():
     assert "4 kept, 0 broken" in done.stdout
 
 
+FIXTURE_MACHINE = json.loads((PREMOVE / "env.json").read_text())
+"""The machine that computed the fixture: an AMX Xeon (bf16 flags amx_bf16, avx512_bf16; precision
+auto, so bf16), 2 torch threads."""
+EXACT_ANYWHERE = {"step", "episode", "length", "updates", "episodes"}
+"""Columns whose values are bookkeeping, the same on every machine."""
+CROSS_MACHINE_RTOL = 0.1
+"""Tolerance of a number computed here against the same number computed on the fixture's machine.
+The only such number that differs is the step-250 evaluation return: an untrained policy over 125
+Jaco steps whose actions differ in their last bits between CPU kernels (measured: 0.4517 on an EPYC
+with avx512_bf16, in fp32 and in bf16 alike; 0.4616 on another EPYC; the fixture's 0.4646)."""
+
+
+def _machine(env: dict) -> str:
+    flags = ", ".join(env.get("cpu_bf16_flags") or []) or "none"
+    return f"bf16 flags {flags}, auto precision {env.get('auto_precision')}, {env.get('torch_threads')} threads"
+
+
+def assert_rows_match_another_machine(here: list[dict], there: list[dict], what: str) -> None:
+    """Same columns and bookkeeping exactly; every number within CROSS_MACHINE_RTOL of the fixture's."""
+    where = f"{what}: computed here ({_machine(environment_info_here())}) against the fixture ({_machine(FIXTURE_MACHINE)})"
+    assert [list(r) for r in here] == [list(r) for r in there], f"{where}: columns differ"
+    for mine, theirs in zip(here, there, strict=True):
+        for key, value in mine.items():
+            if key in EXACT_ANYWHERE or not theirs[key] or not value:
+                assert value == theirs[key], f"{where}: {key} {value!r} != {theirs[key]!r} (must be exact anywhere)"
+            else:
+                assert math.isclose(float(value), float(theirs[key]), rel_tol=CROSS_MACHINE_RTOL, abs_tol=1e-6), (
+                    f"{where}: {key} at step {mine['step']} is {value}, fixture {theirs[key]} (rtol {CROSS_MACHINE_RTOL})")
+
+
+def environment_info_here() -> dict:
+    from harness.machine import CPU_BF16_FLAGS, cpu_flags, planned_precision
+
+    return {"cpu_bf16_flags": [f for f in CPU_BF16_FLAGS if f in cpu_flags()], "auto_precision": planned_precision("auto", "cpu"),
+            "torch_threads": 2}
+
+
 def test_a_run_from_before_the_move_resumes_exactly(tmp_path: Path):
     """Resume the pre-move run to env step 500, and train the same run with today's code to 250 and
-    then on to 500: every row identical (CPU), so the move changed no computation and no file."""
+    then on to 500.
+
+    - The resumed run keeps the fixture's own rows exactly and adds the one at 500.
+    - Today's code to 250 writes the fixture's rows: bookkeeping exactly, numbers within
+      CROSS_MACHINE_RTOL (the fixture was computed on another CPU: FIXTURE_MACHINE).
+    - Both runs at 500 are computed here, so they must be identical: at the fixture's step 250 no
+      update has run (seed_env_steps=400), so its checkpoint holds only seeded initial weights and
+      random-action data, which every machine computes alike; the resume must lose or change nothing.
+    """
     old = tmp_path / "old"
     shutil.copytree(PREMOVE, old)
     resumed = run_train(*ARGS, "total_env_steps=500", "--run-dir", str(old))
     assert "[resume]" in resumed.stdout and "from env step 250" in resumed.stdout, resumed.stdout[-2000:]
-    fresh = tmp_path / "fresh"
-    run_train(*ARGS, "total_env_steps=250", "--run-dir", str(fresh))
-    for name in ("train.csv", "eval.csv"):  # today's code to 250 writes what the old code wrote
-        assert rows(fresh / name) == rows(PREMOVE / name), name
-    run_train(*ARGS, "total_env_steps=500", "--run-dir", str(fresh))
+    assert "keeps the defaults it was saved with" in resumed.stdout  # the fixture predates learning math 3
+    fresh = tmp_path / "fresh"  # the same run: the fixture's config, whose defaults are paper-literal's now
+    run_train(*ARGS, *PAPER_LITERAL, "total_env_steps=250", "--run-dir", str(fresh))
     for name in ("train.csv", "eval.csv"):
-        assert rows(old / name) == rows(fresh / name), name
+        assert rows(old / name)[: len(rows(PREMOVE / name))] == rows(PREMOVE / name), f"{name}: the resume changed a kept row"
+        assert_rows_match_another_machine(rows(fresh / name), rows(PREMOVE / name), name)
+    run_train(*ARGS, *PAPER_LITERAL, "total_env_steps=500", "--run-dir", str(fresh))
+    for name in ("train.csv", "eval.csv"):
+        assert rows(old / name)[-1] == rows(fresh / name)[-1], name
     assert [int(r["step"]) for r in rows(old / "eval.csv")] == [0, 250, 500]
+    assert [int(r["step"]) for r in rows(fresh / "eval.csv")] == [0, 250, 500]

@@ -76,15 +76,15 @@ def _cfg(**intrinsic):
     return make_config("smoke", {"intrinsic": intrinsic}).intrinsic
 
 
-def test_amim_is_minus_posterior_entropy():
+def test_amim_is_the_information_gain_by_default_and_minus_posterior_entropy_when_literal():
     wm = _world_model()
     block = _block(wm)
     h_post, h_prior = _entropy(block.post_logits).item(), _entropy(block.prior_logits).item()
     assert h_prior - h_post > 1.0  # the two really differ
-    _, terms = block_reward(wm, block, _cfg(amim=1.0, nfp=0.0, frm=0.0))
+    reward, terms = block_reward(wm, block, _cfg(amim=1.0, nfp=0.0, frm=0.0))
+    assert terms["amim"] == pytest.approx(h_prior - h_post, rel=1e-5) and reward == pytest.approx(h_prior - h_post, rel=1e-5)
+    _, terms = block_reward(wm, block, _cfg(amim=1.0, nfp=0.0, frm=0.0, amim_form="posterior_entropy"))
     assert terms["amim"] == pytest.approx(-h_post, rel=1e-5)
-    _, terms = block_reward(wm, block, _cfg(amim=1.0, nfp=0.0, frm=0.0, amim_form="info_gain"))
-    assert terms["amim"] == pytest.approx(h_prior - h_post, rel=1e-5)
 
 
 def test_amim_reward_by_hand_two_classes():
@@ -92,7 +92,7 @@ def test_amim_reward_by_hand_two_classes():
     post = torch.log(torch.tensor([[[0.9, 0.1]]]))
     prior = torch.zeros(1, 1, 2)
     h = -(0.9 * math.log(0.9) + 0.1 * math.log(0.1))
-    assert amim_reward(post, prior).item() == pytest.approx(-h, rel=1e-6)
+    assert amim_reward(post, prior, "posterior_entropy").item() == pytest.approx(-h, rel=1e-6)
     assert amim_reward(post, prior, "info_gain").item() == pytest.approx(math.log(2) - h, rel=1e-6)
 
 
@@ -122,12 +122,12 @@ def test_weights_multiply_their_own_terms():
     block = _block(wm)
     weights = dict(amim=0.3, nfp=0.002, frm=1.7)
     reward, terms = block_reward(wm, block, _cfg(**weights))
-    h_post = _entropy(block.post_logits).item()
+    gain = _entropy(block.prior_logits).item() - _entropy(block.post_logits).item()  # the default AMIM
     nfp = _nfp(wm, block.feats, block.conditions, block.pixels)
     with torch.no_grad():
         frm = torch.stack([wm.reward_head(f).squeeze() for f in block.feats]).mean().item()
-    assert terms["amim"] == pytest.approx(-h_post, rel=1e-5)
-    assert reward == pytest.approx(0.3 * -h_post + 0.002 * nfp + 1.7 * frm, rel=1e-5)
+    assert terms["amim"] == pytest.approx(gain, rel=1e-5)
+    assert reward == pytest.approx(0.3 * gain + 0.002 * nfp + 1.7 * frm, rel=1e-5)
     # Env source (MB-free): the block's mean environment reward, (0 + 0.25 + 0.5) / 3.
     assert block_reward(wm, block, _cfg(source="env"))[0] == pytest.approx(0.25)
 
@@ -152,5 +152,6 @@ def test_settled_frames_keep_their_scores_and_count_in_the_mean():
         frm_late = wm.reward_head(frames[2][2]).item()
     assert len(block) == K
     assert terms["frm"] == pytest.approx((sum(frm_early) + frm_late) / K, rel=1e-5)
-    assert terms["amim"] == pytest.approx(-_entropy([f[0] for f in frames]).item(), rel=1e-5)
+    gain = _entropy([f[1] for f in frames]).item() - _entropy([f[0] for f in frames]).item()
+    assert terms["amim"] == pytest.approx(gain, rel=1e-5)
     assert block_reward(wm, block, _cfg(source="env"))[0] == pytest.approx(0.25)

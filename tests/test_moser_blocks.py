@@ -16,9 +16,10 @@ from moser.agent import MoserAgent
 from moser.config import make_config
 
 
-def _agent(**overrides) -> MoserAgent:
+def _agent(*dotted: str, **overrides) -> MoserAgent:
+    """A smoke-preset agent; `dotted`: overrides as on the command line, `overrides`: nested fields."""
     torch.manual_seed(0)
-    cfg = make_config("smoke", overrides or None)
+    cfg = make_config("smoke", list(dotted) or None, **overrides)
     return MoserAgent(cfg, motor_dim=2, pixel_shape=(3, 64, 64), capacity=100, device=torch.device("cpu"),
                       rng=np.random.default_rng(0))
 
@@ -92,16 +93,17 @@ def test_condition_is_the_view_change_the_env_applied():
 
 
 def _frame_terms(wm, frame) -> dict[str, float]:
-    """AMIM, NFP and FRM of one recorded frame, from their definitions (Eq. 4-6)."""
-    post_logits, _, feat, cond, pixels, _ = frame
-    logp = post_logits.log_softmax(-1)
-    amim = (logp.exp() * logp).sum().item()  # -H(posterior), summed over the variables
+    """AMIM (both forms), NFP and FRM of one recorded frame, from their definitions (Eq. 3-6)."""
+    post_logits, prior_logits, feat, cond, pixels, _ = frame
+    logp, logq = post_logits.log_softmax(-1), prior_logits.log_softmax(-1)
+    minus_h_post = (logp.exp() * logp).sum().item()  # -H(posterior), summed over the variables
+    h_prior = -(logq.exp() * logq).sum().item()
     with torch.no_grad():
         mean = wm.decode(feat, cond)
         target = pixels.float() / 255.0 - 0.5
         nfp = (-0.5 * (target - mean).pow(2).sum() - 0.5 * math.log(2 * math.pi) * target.numel()).item()
         frm = wm.reward_head(feat).item()
-    return {"amim": amim, "nfp": nfp, "frm": frm}
+    return {"amim": h_prior + minus_h_post, "amim_literal": minus_h_post, "nfp": nfp, "frm": frm}
 
 
 def test_block_open_across_training_keeps_the_scores_of_the_model_that_filtered_it(monkeypatch):
@@ -130,7 +132,24 @@ def test_block_open_across_training_keeps_the_scores_of_the_model_that_filtered_
         rescored = np.mean([_frame_terms(agent.wm, f)[name] for f in frames[5:10]])
         assert abs(expected - rescored) > 1e-3, "the updates did not change the model enough to tell"
         assert got[name] == pytest.approx(expected, rel=1e-5, abs=1e-5)
-    assert got["amim"] == pytest.approx(np.mean([f["amim"] for f in before + after]), rel=1e-5)
+    # The default is the release's information gain H(prior) - H(posterior) (docs/moser.md).
+    assert got["amim"] == pytest.approx(np.mean([f["amim"] for f in before + after]), abs=2e-5)
+    assert got["amim"] != pytest.approx(np.mean([f["amim_literal"] for f in before + after]), abs=1.0)
+
+
+def test_paper_literal_amim_reaches_the_block_reward(monkeypatch):
+    """Under the paper-literal variant the block's AMIM is -H(posterior) of its frames, computed by hand."""
+    from moser.config import PAPER_LITERAL
+
+    frames = []
+    real_add = agent_module.SensoryBlock.add_frame
+    monkeypatch.setattr(agent_module.SensoryBlock, "add_frame", lambda self, *a: (frames.append(a), real_add(self, *a))[1])
+    agent = _agent(*PAPER_LITERAL, sensor_every=3)
+    _run_blocks(agent, k=3, blocks=3, close=False)  # blocks 0 and 1 close when their successors start
+    got = agent._episode_stats["r_amim"]
+    expected = [np.mean([_frame_terms(agent.wm, f)["amim_literal"] for f in frames[3 * j:3 * j + 3]]) for j in range(2)]
+    assert got == pytest.approx(expected, rel=1e-5)
+    assert all(v < 0 for v in got)
 
 
 def test_evaluation_leaves_the_global_torch_stream_alone():
@@ -171,12 +190,14 @@ def test_each_block_holds_the_k_frames_of_its_view():
     assert rows["is_first"][0] == 1 and rows["is_first"][1:].sum() == 0
 
 
-@pytest.mark.parametrize("terminal_on_reset", [False, True])
-def test_out_of_bounds_terminal_only_when_asked(terminal_on_reset):
-    agent = _agent(**{"sensory": {"terminal_on_reset": terminal_on_reset}})
+@pytest.mark.parametrize("overrides, terminal", [((), True), (("sensory.terminal_on_reset=false",), False),
+                                                 (("sensory.terminal_on_reset=true",), True)])
+def test_out_of_bounds_ends_the_sensory_episode_by_default(overrides, terminal):
+    """The release's sensor_done: a camera reset is terminal (no bootstrap) unless paper-literal turns it off."""
+    agent = _agent(*overrides)
     _run_blocks(agent, k=2, blocks=3, out_of_bounds_at=1)
     not_done = agent.sensory.replay.data["not_done"][:3]
-    assert list(not_done) == ([1.0, 0.0, 1.0] if terminal_on_reset else [1.0, 1.0, 1.0])
+    assert list(not_done) == ([1.0, 0.0, 1.0] if terminal else [1.0, 1.0, 1.0])
 
 
 def test_seed_and_eval_modes_do_not_learn_the_camera():

@@ -38,7 +38,7 @@ def test_smoke_run_writes_the_run_directory(reference_run: Path):
     assert [int(r["step"]) for r in evals] == [0, 1000, 2000]  # final performance = last evaluation
     # The sensory policy acted and was rewarded by the world model in the second episode.
     second = train[1]
-    assert float(second["r_amim"]) <= 0 and float(second["r_nfp"]) < -11000 and second["sensor_alpha"]
+    assert np.isfinite(float(second["r_amim"])) and float(second["r_nfp"]) < -11000 and second["sensor_alpha"]
     assert int(second["updates"]) > 0 and float(second["model_loss"]) > 0
     # Evaluation moves the camera: the sensory policy acts in evaluation episodes.
     assert any(abs(float(r["final_camera_d"]) - 3.0) > 1e-3 for r in evals)

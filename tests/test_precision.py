@@ -297,3 +297,27 @@ def test_bf16_update_runs_on_cuda():
     scalars, post = wm.train_step(b)
     scalars.update(motor.train_step(wm.rssm, wm.reward_head, flatten_time(post)))
     assert all(math.isfinite(v) for v in scalars.values())
+
+
+@pytest.mark.parametrize("forced, expected", [("", "fp32"), ("amx_bf16", "bf16"), ("avx512_bf16,amx_bf16", "bf16")])
+def test_forced_bf16_flags_decide_auto_as_on_such_a_cpu(monkeypatch, forced, expected):
+    """$REPRODUCE_CPU_BF16_FLAGS stands in for the CPU's bf16 flags (scripts/check_any_cpu.sh), and
+    only for those: the other flags stay as read."""
+    from harness import machine
+
+    monkeypatch.setenv(machine.FLAGS_ENV, forced)
+    assert machine.planned_precision("auto", "cpu") == expected
+    assert precision_name_of_auto() == expected
+    assert set(machine.cpu_flags()) - set(machine.CPU_BF16_FLAGS) == set(machine._cpuinfo_flags()) - set(machine.CPU_BF16_FLAGS)
+
+
+def precision_name_of_auto() -> str:
+    return precision.precision_name(resolve_precision("auto", "cpu"))
+
+
+def test_a_forced_flag_that_is_not_a_bf16_flag_is_refused(monkeypatch):
+    from harness import machine
+
+    monkeypatch.setenv(machine.FLAGS_ENV, "avx2")
+    with pytest.raises(ValueError, match="REPRODUCE_CPU_BF16_FLAGS='avx2' names avx2"):
+        machine.cpu_flags()

@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 import torch
 
+from harness.evaluation import camera_pose
 from reproduce.registry import method_config
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # tests/conftest.py
@@ -103,7 +104,7 @@ def test_evaluation_feeds_the_policies_the_normalised_camera_and_takes_the_motor
 
         def step_spy(action):
             out = real_step(action)
-            poses.append(out[4]["camera_pose"])
+            poses.append(camera_pose(out[4]))
             return out
 
         env.step = step_spy

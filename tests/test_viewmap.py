@@ -3,6 +3,7 @@ posterior entropy is known at every pose."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import csv
 import json
 import math
@@ -57,7 +58,7 @@ def test_map_of_smoke_run(smoke_run, tmp_path, capsys):
         assert int(r["frames"]) == 10
         values = [float(r[c]) for c in viewmap.COLUMNS[5:]]
         assert all(math.isfinite(v) for v in values), r
-        assert float(r["amim"]) < 0 and float(r["nfp"]) < -1000  # -H(post); a log-density with its constant
+        assert float(r["nfp"]) < -1000  # a log-density with its constant (amim: the run's information gain)
         # r^s with the run's weights (0.1, 1e-4, 1), term by term.
         assert math.isclose(float(r["r_s"]), 0.1 * float(r["amim"]) + 1e-4 * float(r["nfp"]) + float(r["frm"]),
                             rel_tol=1e-5)
@@ -212,8 +213,16 @@ def test_rewards_match_the_agents_block_reward(loaded):
     assert torch.equal(again["feat"], seq["feat"])
 
 
+def _literal(run):
+    """The run as if trained under paper-literal's AMIM (-H(posterior)), whose value is known by hand."""
+    cfg = run.cfg
+    return dataclasses.replace(run, cfg=dataclasses.replace(cfg, intrinsic=dataclasses.replace(
+        cfg.intrinsic, amim_form="posterior_entropy")))
+
+
 def test_uniform_posterior_gives_minus_s_ln_k(loaded):
-    """Posterior logits all 0: H = S ln K exactly, so AMIM = -S ln K at every pose."""
+    """Posterior logits all 0: H = S ln K exactly, so the literal AMIM = -S ln K at every pose."""
+    loaded = _literal(loaded)
     wm = viewmap.load_world_model(loaded)
     last = wm.rssm.post_net[-1]
     nn.init.zeros_(last.weight)
@@ -260,9 +269,10 @@ def _entropy_first_class(a: float, k: int) -> float:
 
 
 def test_frame_dependent_posterior_gives_the_hand_computed_amim(loaded):
-    """Logits set by each frame's brightness: AMIM at each pose = -S * mean_t H(alpha * b_t)."""
+    """Logits set by each frame's brightness: the literal AMIM at each pose = -S * mean_t H(alpha * b_t)."""
     from harness.envs import make_env
 
+    loaded = _literal(loaded)
     alpha, steps = 12.0, 5
     wm = copy.deepcopy(viewmap.load_world_model(loaded))
     wm.encoder = Brightness(wm.cfg.embed)

@@ -251,7 +251,8 @@ class CameraEnv(gym.Env):
             pose = self._cam.pose.copy()
         else:
             kind, v = self._views[0]
-            pose = np.asarray(v, dtype=np.float64).copy() if kind == "free" else np.full(3, np.nan)
+            # An MJCF view has no free-camera pose: None, not NaN (gymnasium's checks compare info, and NaN != NaN).
+            pose = np.asarray(v, dtype=np.float64).copy() if kind == "free" else None
         return {
             "state": np.concatenate([self._data.qpos, self._data.qvel]).astype(np.float64),
             "camera_pose": pose,

@@ -1,19 +1,19 @@
 """`reproduce claims`: the paper's claims, each with the runs that test it and a verdict computed
-from their CSVs by one stated rule (RULE below; docs/claims.md).
+from their CSVs by one stated rule (RULE below; docs/claims.md; the statistics: verdicts.py).
 
     reproduce claims                                    # results/evidence, profile small
     reproduce claims --runs runs --profile paper
+    reproduce claims --next                             # the runs that would settle the most, ranked
+    reproduce claims --next --write-queue               # ... written to scripts/evidence_queue.txt
 
 Runs are read from the run-directory layout <runs>/<method>/<task>/<profile>/<variant>/seed<k>
-(eval.csv, env.json, DONE). Writes results/claims.csv and paper_figures/claims.md. Imports neither
-torch nor dm_control: the table is drawn from CSVs in seconds.
+(eval.csv, env.json, DONE). Writes results/claims.csv and paper_figures/claims.md (not with --next).
+Imports neither torch nor dm_control: the table is drawn from CSVs in seconds.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -21,46 +21,35 @@ from typing import Callable
 import numpy as np
 import pandas as pd
 
+from reproduce.analyses import verdicts as V
+from reproduce.analyses.rules import (CODES, FAILS, HOLDS, NOT_RUN, SHORT, UNSURE, Arm, Need, Verdict,  # noqa: F401
+                                      aggregate_verdict, aim, combine, coverage, decided, fewest_seeds, improvement,
+                                      load_runs, per_seed, power_note, score_matrix, short, task_verdict, used_runs)
 from reproduce.experiments import DMC_TASKS, JACO_TASKS, PROFILES
 
-HOLDS, FAILS, UNSURE, NOT_RUN = "holds", "does not hold", "not enough evidence", "not run"
-REPS, SEED, NEAR = 2000, 0, 100.0
 RULE = (
     "Verdict rule. Only finished runs (DONE) count; per run, 'final' is its last evaluation's mean return and "
-    "'mean' its mean over all evaluations. Per task, A vs B: the difference of the seed means with a 95% percentile "
-    f"bootstrap CI ({REPS} resamples of each method's seeds, seed {SEED}), for final and mean. 'holds' when both CIs "
-    "lie on the claimed side of 0; 'does not hold' when the final CI lies wholly on the other side; otherwise 'not "
-    "enough evidence' (also with fewer than 2 seeds a side). 'Nears' means both CIs inside +-100 return. A claim over "
-    "several tasks holds when it holds on every task, does not hold when it fails on any, else not enough evidence. "
-    "Aggregates: rliable's probability of improvement P(A > B) and the IQM difference on return / task maximum, "
-    "stratified-bootstrap 95% CIs over tasks and seeds; 'holds' when the P CI lies above 0.5 and the IQM-difference CI "
-    "above 0, 'does not hold' when the P CI lies below 0.5. 'not run': a method or variant the claim needs has no "
-    "finished run. With two seeds the intervals are wide: 'not enough evidence' is the expected verdict, never a "
-    "rounding of one.")
-
-
-@dataclass(frozen=True)
-class Arm:
-    """One side of a comparison: a method and its variant label ('' = default)."""
-
-    method: str
-    variant: str = ""
-
-    @property
-    def name(self) -> str:
-        return self.method + (f" ({self.variant})" if self.variant else "")
-
-
-@dataclass
-class Verdict:
-    verdict: str
-    ours: str
-    run_dirs: frozenset[str] = frozenset()
-    """The finished runs the verdict read."""
+    "'mean' its mean over all evaluations. Per task, A vs B: the difference of the seed means with Welch's 95% t "
+    "interval, for final and for mean. 'holds' when both intervals lie on the claimed side of 0; 'does not hold' when "
+    "the final interval lies wholly on the other side; otherwise 'not enough evidence'. Below "
+    f"{V.MIN_SEEDS} seeds a side: 'not enough seeds' (at 2 a side no test is valid without assuming the returns' "
+    f"shape). 'Nears': two one-sided tests, both intervals inside +-{V.NEAR:.0f} return; fails when the final interval "
+    "lies wholly outside. Under the null (the two methods' seeds from one distribution) the rule says 'holds' or "
+    "'does not hold' in at most 5% of cases at 3, 5 and 10 seeds a side (tests/test_claims_calibration.py). A claim "
+    "over several tasks holds when it holds on every task, does not hold when it fails on any, else not enough "
+    "evidence. Aggregates: rliable's probability of improvement P(A > B) and the IQM difference on return / task "
+    "maximum, stratified-bootstrap 95% intervals over tasks and seeds; 'holds' when the P interval lies above 0.5 and "
+    "the IQM-difference interval above 0, 'does not hold' when the P interval lies below 0.5; below "
+    f"{V.AGG_MIN_SEEDS} seeds a side on every task 'not enough seeds' (the bootstrap is anti-conservative there). "
+    "'not run': a method or variant the claim needs has no finished run. Power: the seeds a side at which Welch's "
+    f"test finds the paper's own difference with power {V.POWER:.0%} (alpha {V.ALPHA}, noncentral t), and the "
+    "smallest difference the current seeds find.")
 
 
 @dataclass(frozen=True)
 class Claim:
+    """One claim of the paper (or of this reproduction): its quote, where it is, and its judge."""
+
     id: str
     text: str
     source: str
@@ -70,192 +59,61 @@ class Claim:
     judge: Callable[[pd.DataFrame], Verdict]
 
 
-# ----------------------------------------------------------------------------- reading runs
-def load_runs(root: str | Path, profile: str = "small") -> pd.DataFrame:
-    """Every evaluation row of every run under `root` (the run-directory layout) at `profile`, with
-    method, task, variant, seed, done and the learning-math version(s) it trained under."""
-    frames = []
-    for path in sorted(Path(root).glob(f"*/*/{profile}/*/seed*/eval.csv")):
-        run = path.parent
-        method, task, _, variant, seed = run.relative_to(root).parts
-        try:
-            frame = pd.read_csv(path)
-        except (pd.errors.EmptyDataError, pd.errors.ParserError, OSError) as err:
-            raise ValueError(f"{path} cannot be read ({err}); fix or remove that run") from None
-        if frame.empty:
-            continue
-        if "return" not in frame or "step" not in frame:
-            raise ValueError(f"{path} has no step/return columns; it is not a run's eval.csv")
-        env = {}
-        if (run / "env.json").exists():
-            try:
-                env = json.loads((run / "env.json").read_text())
-            except json.JSONDecodeError:
-                env = {}
-        versions = env.get("learning_math_history") or [env.get("learning_math", 1)]
-        frame = frame.assign(method=method, task=task, variant="" if variant == "default" else variant,
-                             seed=int(seed[4:]), done=(run / "DONE").exists(),
-                             math=",".join(str(v) for v in versions), run_dir=str(run))
-        frames.append(frame)
-    columns = ["method", "task", "variant", "seed", "step", "return", "final_camera_d", "final_camera_el", "done",
-               "math", "run_dir"]
-    if not frames:
-        return pd.DataFrame(columns=columns)
-    out = pd.concat(frames, ignore_index=True)
-    for col in ("final_camera_d", "final_camera_el"):
-        if col not in out:
-            out[col] = np.nan
-    return out[columns]
-
-
-def per_seed(frame: pd.DataFrame, arm: Arm, task: str) -> pd.DataFrame:
-    """One row per finished seed of `arm` on `task`: final and mean return, final camera, versions."""
-    part = frame[(frame["method"] == arm.method) & (frame["variant"] == arm.variant) & (frame["task"] == task)
-                 & frame["done"]]
-    if part.empty:
-        return pd.DataFrame(columns=["seed", "final", "mean", "d", "el", "math"])
-    part = part.sort_values("step")
-    return part.groupby("seed").agg(final=("return", "last"), mean=("return", "mean"), d=("final_camera_d", "last"),
-                                    el=("final_camera_el", "last"), math=("math", "last")).reset_index()
-
-
-# ----------------------------------------------------------------------------- statistics
-def bootstrap_diff(a: np.ndarray, b: np.ndarray, reps: int = REPS, seed: int = SEED) -> tuple[float, float, float]:
-    """mean(a) - mean(b) with a 95% percentile-bootstrap CI, each sample's seeds resampled on their own."""
-    rng = np.random.default_rng(seed)
-    draws = (a[rng.integers(0, len(a), (reps, len(a)))].mean(1) - b[rng.integers(0, len(b), (reps, len(b)))].mean(1))
-    low, high = np.percentile(draws, [2.5, 97.5])
-    return float(a.mean() - b.mean()), float(low), float(high)
-
-
-def side(ci: tuple[float, float, float]) -> int:
-    """+1 when the CI (point, low, high) lies above 0, -1 when below, 0 when it holds 0."""
-    _, low, high = ci
-    return 1 if low > 0 else (-1 if high < 0 else 0)
-
-
-def task_verdict(a: pd.DataFrame, b: pd.DataFrame, mode: str = "better") -> tuple[str, str]:
-    """The per-task rule (RULE) for 'a better than b' or 'a near b'; returns (verdict, numbers)."""
-    if a.empty or b.empty:
-        return NOT_RUN, ""
-    fin = bootstrap_diff(a["final"].to_numpy(float), b["final"].to_numpy(float))
-    mean = bootstrap_diff(a["mean"].to_numpy(float), b["mean"].to_numpy(float))
-    text = (f"{a['final'].mean():.0f} vs {b['final'].mean():.0f} (diff {fin[0]:+.0f} [{fin[1]:+.0f}, {fin[2]:+.0f}]; "
-            f"mean over evals diff {mean[0]:+.0f} [{mean[1]:+.0f}, {mean[2]:+.0f}]; n={len(a)}/{len(b)})")
-    if len(a) < 2 or len(b) < 2:
-        return UNSURE, text
-    if mode == "near":
-        inside = all(-NEAR < x[1] and x[2] < NEAR for x in (fin, mean))
-        outside = fin[1] >= NEAR or fin[2] <= -NEAR
-        return (HOLDS if inside else FAILS if outside else UNSURE), text
-    if side(fin) == 1 and side(mean) == 1:
-        return HOLDS, text
-    return (FAILS if side(fin) == -1 else UNSURE), text
-
-
-def combine(verdicts: list[str]) -> str:
-    """Several tasks' verdicts into one claim's: every task holds / any fails / all not run."""
-    if not verdicts or all(v == NOT_RUN for v in verdicts):
-        return NOT_RUN
-    if FAILS in verdicts:
-        return FAILS
-    return HOLDS if all(v == HOLDS for v in verdicts) else UNSURE
-
-
-def score_matrix(frame: pd.DataFrame, arm: Arm, tasks) -> pd.DataFrame:
-    """(seed x task) final returns / task maximum, finished seeds only."""
-    from harness.envs.tasks import TASKS  # no dm_control
-
-    cols = {}
-    for task in tasks:
-        seeds = per_seed(frame, arm, task)
-        if seeds.empty:  # a task without runs: no seed has every task
-            return pd.DataFrame(columns=list(tasks))
-        cols[task] = seeds.set_index("seed")["final"].astype(float) / TASKS[task].return_normaliser
-    return pd.DataFrame(cols)
-
-
-def improvement(x: np.ndarray, y: np.ndarray, reps: int = REPS, seed: int = SEED) -> dict[str, tuple[float, float, float]]:
-    """rliable's probability of improvement P(X > Y) and IQM(X) - IQM(Y), each with its 95%
-    stratified-bootstrap CI; x and y are (runs x tasks) normalised scores."""
-    from rliable import library as rly
-    from rliable import metrics
-
-    out = {}
-    funcs = {"P(A>B)": metrics.probability_of_improvement,
-             "IQM diff": lambda a, b: metrics.aggregate_iqm(a) - metrics.aggregate_iqm(b)}
-    for name, func in funcs.items():
-        np.random.seed(seed)  # rliable's bootstrap draws from the global generator
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", FutureWarning)
-            point, ci = rly.get_interval_estimates({"pair": (x, y)}, func, reps=reps,
-                                                   random_state=np.random.RandomState(seed))
-        out[name] = (float(np.ravel(point["pair"])[0]), float(np.ravel(ci["pair"])[0]), float(np.ravel(ci["pair"])[1]))
-    return out
-
-
-def aggregate_verdict(frame: pd.DataFrame, a: Arm, b: Arm, tasks) -> tuple[str, str, int]:
-    """The aggregate rule (RULE) for 'a better than b' over `tasks`; (verdict, numbers, seeds used)."""
-    x, y = score_matrix(frame, a, tasks).dropna(), score_matrix(frame, b, tasks).dropna()
-    if x.empty or y.empty:
-        return NOT_RUN, "", 0
-    n = min(len(x), len(y))  # rliable pairs the runs of X and Y row by row
-    if n < 2:
-        return UNSURE, f"{n} seed(s) with every task: too few for a CI", n
-    stats = improvement(x.to_numpy()[:n], y.to_numpy()[:n])
-    p, iqm = stats["P(A>B)"], stats["IQM diff"]
-    text = f"P(A>B) {p[0]:.2f} [{p[1]:.2f}, {p[2]:.2f}]; IQM diff {iqm[0]:+.3f} [{iqm[1]:+.3f}, {iqm[2]:+.3f}]"
-    if p[1] > 0.5 and iqm[1] > 0:
-        return HOLDS, text, n
-    return (FAILS if p[2] < 0.5 else UNSURE), text, n
-
-
 # ----------------------------------------------------------------------------- judges
-def _used(frame: pd.DataFrame, arms, tasks) -> frozenset[str]:
-    """The finished run directories of `arms` on `tasks`."""
-    part = frame[frame["done"] & frame["task"].isin(tasks)]
-    keep = np.zeros(len(part), bool)
-    for a in arms:
-        keep |= ((part["method"] == a.method) & (part["variant"] == a.variant)).to_numpy()
-    return frozenset(part.loc[keep, "run_dir"])
-
-
-def coverage(frame: pd.DataFrame, run_dirs: frozenset[str]) -> tuple[int, int, int, tuple[int, ...]]:
-    """Runs, distinct seeds, distinct tasks and learning-math versions behind a verdict."""
-    runs = frame[frame["run_dir"].isin(run_dirs)].drop_duplicates("run_dir")
-    versions = tuple(sorted({int(v) for m in runs["math"] for v in str(m).split(",")}))
-    return len(runs), runs["seed"].nunique(), runs["task"].nunique(), versions
-
-
 def better_on_tasks(a: Arm, b: Arm, tasks, with_aggregate: bool = False, mode: str = "better"):
-    """A judge: `a` better than (or near) `b` on each of `tasks` (and over them, with rliable)."""
+    """A judge: `a` better than (or near) `b` on each of `tasks` (and over them, with rliable: then
+    the aggregate decides)."""
     def judge(frame: pd.DataFrame) -> Verdict:
-        parts, verdicts = [], []
+        parts, verdicts, powers, needs = [], [], [], []
         for task in tasks:
-            v, text = task_verdict(per_seed(frame, a, task), per_seed(frame, b, task), mode)
+            sa, sb = per_seed(frame, a, task), per_seed(frame, b, task)
+            v, text = task_verdict(sa, sb, mode)
             verdicts.append(v)
             if v != NOT_RUN:
                 parts.append(f"{task}: {v}, {text}")
+            if not decided(v):
+                note, seeds = power_note(a, b, sa, sb, task, mode)
+                powers.append(note)
+                needs.append(Need((a, b), (task,), seeds, f"{a.name} vs {b.name} on {task}"))
         verdict = combine(verdicts)
         if with_aggregate:
-            agg, text, _ = aggregate_verdict(frame, a, b, tasks)
+            agg, text, n = aggregate_verdict(frame, a, b, tasks)
             if agg != NOT_RUN:
                 parts.append(f"aggregate: {agg}, {text}")
                 verdict = agg
-        return Verdict(verdict, "; ".join(parts), _used(frame, (a, b), tasks))
+            needs = [] if decided(agg) else [_aggregate_need(frame, a, b, tasks)]
+            powers += [_aggregate_note(n) for n in needs]
+        return Verdict(verdict, "; ".join(parts), used_runs(frame, (a, b), tasks), "; ".join(powers), tuple(needs))
     return judge
+
+
+def _aggregate_need(frame: pd.DataFrame, a: Arm, b: Arm, tasks) -> Need:
+    """What an undecided aggregate comparison asks for: the rule's seed count on every task, or one
+    seed more than it has."""
+    return Need((a, b), tuple(tasks), aim(fewest_seeds(frame, (a, b), tasks), V.AGG_MIN_SEEDS),
+                f"{a.name} vs {b.name} over {len(tasks)} tasks")
+
+
+def _aggregate_note(need: Need) -> str:
+    """The power column's entry for an aggregate comparison (no power analysis: the rule's count)."""
+    a, b = need.arms
+    return (f"aggregate {a.name} vs {b.name}: asks for {need.seeds} seeds a side on every task "
+            f"(verdicts from {V.AGG_MIN_SEEDS})")
 
 
 def aggregate_only(a: Arm, bs: tuple[Arm, ...], tasks):
     """A judge: `a` better than each of `bs` over `tasks` (rliable)."""
     def judge(frame: pd.DataFrame) -> Verdict:
-        parts, verdicts = [], []
+        parts, verdicts, needs = [], [], []
         for b in bs:
             v, text, _ = aggregate_verdict(frame, a, b, tasks)
             verdicts.append(v)
             if v != NOT_RUN:
                 parts.append(f"vs {b.name}: {v}, {text}")
-        return Verdict(combine(verdicts), "; ".join(parts), _used(frame, (a, *bs), tasks))
+            if not decided(v):
+                needs.append(_aggregate_need(frame, a, b, tasks))
+        return Verdict(combine(verdicts), "; ".join(parts), used_runs(frame, (a, *bs), tasks),
+                       "; ".join(map(_aggregate_note, needs)), tuple(needs))
     return judge
 
 
@@ -264,12 +122,19 @@ def mixed(judges: list[Callable[[pd.DataFrame], Verdict]]):
     def judge(frame: pd.DataFrame) -> Verdict:
         out = [j(frame) for j in judges]
         return Verdict(combine([v.verdict for v in out]), " | ".join(v.ours for v in out if v.ours),
-                       frozenset().union(*(v.run_dirs for v in out)))
+                       frozenset().union(*(v.run_dirs for v in out)), " | ".join(v.power for v in out if v.power),
+                       tuple(n for v in out for n in v.needs))
     return judge
 
 
+def _sided(ci, n: int) -> str:
+    """A t interval's verdict: holds above 0, does not hold below, 'not enough seeds' below MIN_SEEDS."""
+    return short(V.MIN_SEEDS) if n < V.MIN_SEEDS else CODES[int(V.side(ci))]
+
+
 def camera_judge(frame: pd.DataFrame) -> Verdict:
-    """Fig. 6: final d on cheetah, walker and reacher below quadruped's; final elevation below 0 on all four."""
+    """Fig. 6: final d on cheetah, walker and reacher below quadruped's (Welch); final elevation below 0
+    on all four (one-sample t)."""
     moser = Arm("moser")
     seeds = {t: per_seed(frame, moser, t) for t in DMC_TASKS}
     verdicts, parts = [], []
@@ -278,26 +143,31 @@ def camera_judge(frame: pd.DataFrame) -> Verdict:
         if seeds[task].empty or quad.empty:
             verdicts.append(NOT_RUN)
             continue
-        d = bootstrap_diff(quad["d"].to_numpy(float), seeds[task]["d"].to_numpy(float))
-        enough = len(quad) >= 2 and len(seeds[task]) >= 2
-        verdicts.append(UNSURE if not enough else {1: HOLDS, -1: FAILS, 0: UNSURE}[side(d)])
+        d = V.welch(quad["d"].to_numpy(float), seeds[task]["d"].to_numpy(float))
+        verdicts.append(_sided(d, min(len(quad), len(seeds[task]))))
+        interval = f"[{float(d[1]):+.2f}, {float(d[2]):+.2f}]" if np.isfinite(d[1]) else "[n/a]"
         parts.append(f"d {task} {seeds[task]['d'].mean():.2f} vs quadruped {quad['d'].mean():.2f} "
-                     f"(diff {d[0]:+.2f} [{d[1]:+.2f}, {d[2]:+.2f}])")
+                     f"(diff {float(d[0]):+.2f} {interval})")
     for task, s in seeds.items():
         if s.empty:
             verdicts.append(NOT_RUN)
             continue
-        el = bootstrap_diff(np.zeros(len(s)), s["el"].to_numpy(float))  # 0 - el: > 0 when el < 0
-        verdicts.append(UNSURE if len(s) < 2 else {1: HOLDS, -1: FAILS, 0: UNSURE}[side(el)])
-        parts.append(f"el {task} {s['el'].mean():.1f} [{-el[2]:.1f}, {-el[1]:.1f}]")
-    return Verdict(combine(verdicts), "; ".join(parts), _used(frame, (moser,), DMC_TASKS))
+        el = V.one_sample(-s["el"].to_numpy(float))  # -el > 0 when el < 0
+        verdicts.append(_sided(el, len(s)))
+        interval = f"[{-float(el[2]):.1f}, {-float(el[1]):.1f}]" if len(s) > 1 else "[n/a]"
+        parts.append(f"el {task} {s['el'].mean():.1f} {interval}")
+    verdict = combine(verdicts)
+    seeds_ = aim(fewest_seeds(frame, (moser,), DMC_TASKS), V.MIN_SEEDS)
+    needs = () if decided(verdict) else (Need((moser,), DMC_TASKS, seeds_, "MOSER's final camera on the DMC tasks"),)
+    return Verdict(verdict, "; ".join(parts), used_runs(frame, (moser,), DMC_TASKS), "", needs)
 
 
 def degenerate_judge(frame: pd.DataFrame) -> Verdict:
     """This reproduction's finding: MOSER's camera ends degenerate (d < 1.5 against the body or d > 8 at
     the far wall; start d = 3) in most runs, and the d_min variant ends in neither while its final
     return is not below the default's."""
-    default, dmin = Arm("moser"), Arm("moser", "dmin1-scale")
+    # Runs of the earlier default, which is the paper-literal variant (Eq. 4's -H(posterior): docs/moser.md).
+    default, dmin = Arm("moser", "paper-literal"), Arm("moser", "paper-literal-dmin1-scale")
     parts, verdicts = [], []
     for task in DMC_TASKS:
         a, b = per_seed(frame, default, task), per_seed(frame, dmin, task)
@@ -306,7 +176,8 @@ def degenerate_judge(frame: pd.DataFrame) -> Verdict:
             continue
         bad = ((a["d"] < 1.5) | (a["d"] > 8)).mean()
         text = f"{task}: default degenerate in {bad:.0%} of {len(a)} runs"
-        v = HOLDS if bad >= 0.75 and len(a) >= 2 else (FAILS if bad <= 0.25 and len(a) >= 2 else UNSURE)
+        enough = len(a) >= V.MIN_SEEDS
+        v = (HOLDS if bad >= 0.75 else FAILS if bad <= 0.25 else UNSURE) if enough else short(V.MIN_SEEDS)
         if not b.empty:
             bad_dmin = ((b["d"] < 1.5) | (b["d"] > 8)).mean()
             ret = task_verdict(b, a)[1]
@@ -314,20 +185,24 @@ def degenerate_judge(frame: pd.DataFrame) -> Verdict:
             if bad_dmin > 0:
                 v = FAILS
             else:
-                lower = side(bootstrap_diff(b["final"].to_numpy(float), a["final"].to_numpy(float))) == -1
-                v = FAILS if lower else (v if len(b) >= 2 else UNSURE)
+                lower = min(len(a), len(b)) >= V.MIN_SEEDS and int(V.side(V.welch(b["final"], a["final"]))) == -1
+                v = FAILS if lower else (v if len(b) >= V.MIN_SEEDS else short(V.MIN_SEEDS))
         else:
             v = UNSURE if v == HOLDS else v
         verdicts.append(v)
         parts.append(text)
-    return Verdict(combine(verdicts), "; ".join(parts), _used(frame, (default, dmin), DMC_TASKS))
+    verdict = combine(verdicts)
+    arms = (default, dmin)
+    needs = () if decided(verdict) else (Need(arms, DMC_TASKS, aim(fewest_seeds(frame, arms, DMC_TASKS), V.MIN_SEEDS),
+                                              "MOSER and its d_min variant on the DMC tasks"),)
+    return Verdict(verdict, "; ".join(parts), used_runs(frame, arms, DMC_TASKS), "", needs)
 
 
 def frequency_judge(frame: pd.DataFrame) -> Verdict:
     """Fig. 5b: k = 10 beats every other k on cheetah and walker; some k < 10 beats k = 10 on quadruped."""
     from harness.envs.tasks import TASKS
 
-    parts, verdicts = [], []
+    parts, verdicts, needs = [], [], []
     for task in ("cheetah_run", "walker_walk", "quadruped_run"):
         ten = Arm("moser", "" if TASKS[task].sensor_every == 10 else "k=10")
         others = [Arm("moser", f"k={k}") for k in (2, 4, 6, 8) if k != TASKS[task].sensor_every] + \
@@ -336,15 +211,22 @@ def frequency_judge(frame: pd.DataFrame) -> Verdict:
         run = [(o, v, t) for o, (v, t) in zip(others, results) if v != NOT_RUN]
         if not run or per_seed(frame, ten, task).empty:
             verdicts.append(NOT_RUN)
+            needs.append(Need((ten, *others), (task,), V.MIN_SEEDS, f"sensory frequencies on {task}"))
             continue
         if task == "quadruped_run":  # a higher frequency (smaller k) does better: any k beats k=10
             flipped = [task_verdict(per_seed(frame, o, task), per_seed(frame, ten, task))[0] for o, _, _ in run]
-            verdicts.append(HOLDS if HOLDS in flipped else (FAILS if all(v == FAILS for v in flipped) else UNSURE))
+            verdicts.append(HOLDS if HOLDS in flipped else (FAILS if all(v == FAILS for v in flipped)
+                                                            else combine([v for v in flipped if v != FAILS])))
         else:
             verdicts.append(combine([v for _, v, _ in run]))
         parts += [f"{task} k=10 vs {o.variant or 'default'}: {v}, {t}" for o, v, t in run]
+        if not decided(verdicts[-1]):
+            arms = (ten, *others)
+            seeds_ = aim(fewest_seeds(frame, arms, (task,)), V.MIN_SEEDS)
+            needs.append(Need(arms, (task,), seeds_, f"sensory frequencies on {task}"))
     return Verdict(combine(verdicts), "; ".join(parts),
-                   _used(frame, (Arm("moser"), *[Arm("moser", f"k={k}") for k in (2, 4, 6, 8, 10)]), DMC_TASKS))
+                   used_runs(frame, (Arm("moser"), *[Arm("moser", f"k={k}") for k in (2, 4, 6, 8, 10)]), DMC_TASKS),
+                   needs=tuple(needs))
 
 
 def fig7_judge(frame: pd.DataFrame) -> Verdict:
@@ -389,8 +271,7 @@ def paper_numbers(table: str, labels: tuple[str, ...], tasks) -> str:
     return "; ".join(parts)
 
 
-_RUN = "reproduce train --preset small --method {m} --task {t} --seed {s}"
-_QUEUE = "bash scripts/evidence_lanes.sh start  (scripts/evidence_queue.txt lists these runs)"
+_QUEUE = "reproduce claims --next --write-queue; bash scripts/evidence_lanes.sh start"
 
 
 def claims(results: Path = Path("results")) -> list[Claim]:
@@ -434,18 +315,29 @@ def claims(results: Path = Path("results")) -> list[Claim]:
                                                            "mf_multiview")), JACO_TASKS)),
         Claim("fig1", "viewpoints containing rich information about the ground-truth state benefit policy training", "§4.2 on Fig. 1",
               "Spearman with CI", "Fig. 1 (no numbers)", "reproduce fig1 --profile small", fig1_judge(results)),
-        Claim("degenerate_view", "this reproduction: r^s drives the camera to a degenerate view (against the body or "
+        Claim("camera_question", "this reproduction asks the paper's main claim of the camera itself: MOSER as its "
+              "authors ran it beats the same world model and motor policy with the camera held at MOSER's start pose",
+              "docs/moser.md, The camera question", "per task and aggregate", "not in the paper",
+              _QUEUE + "; or reproduce camera_question --profile small",
+              better_on_tasks(moser, Arm("dreamerv2", "startpose"), dmc, with_aggregate=True)),
+        Claim("degenerate_view", "this reproduction: under Eq. 4 as printed (the paper-literal variant, learning math 2's "
+              "default), r^s drives the camera to a degenerate view (against the body or "
               "at the far wall), and the d_min variant avoids it without losing return", "docs/viewpoints.md",
               "final camera and return per task", "not in the paper",
               _QUEUE + "; or reproduce camera_variants --profile small", degenerate_judge),
     ]
 
 
-def build_table(frame: pd.DataFrame, results: Path = Path("results")) -> pd.DataFrame:
-    """One row per claim: the claim, its source, runs, seeds, tasks, our numbers, the paper's, the verdict."""
+def judge_all(frame: pd.DataFrame, results: Path = Path("results")) -> list[tuple[Claim, Verdict]]:
+    """Every claim with its verdict on `frame`."""
+    return [(claim, claim.judge(frame)) for claim in claims(results)]
+
+
+def build_table(frame: pd.DataFrame, results: Path = Path("results"), judged=None) -> pd.DataFrame:
+    """One row per claim: the claim, its source, runs, seeds, tasks, our numbers, the power behind an
+    undecided verdict, the paper's numbers, the verdict. judged: judge_all's output, when at hand."""
     rows = []
-    for claim in claims(results):
-        v = claim.judge(frame)
+    for claim, v in judged if judged is not None else judge_all(frame, results):
         runs, seeds, tasks, versions = coverage(frame, v.run_dirs)
         note = ""
         if len(versions) > 1:
@@ -453,8 +345,8 @@ def build_table(frame: pd.DataFrame, results: Path = Path("results")) -> pd.Data
                     "version 1 predates the reward-mask fix (docs/baselines.md)")
         rows.append({"claim": claim.id, "text": claim.text, "source": claim.source, "kind": claim.kind,
                      "verdict": v.verdict, "runs": runs, "seeds": seeds, "tasks": tasks, "ours": v.ours,
-                     "paper": claim.paper, "code_versions": ",".join(map(str, versions)), "note": note,
-                     "command": claim.command if v.verdict in (NOT_RUN, UNSURE) else ""})
+                     "power": v.power, "paper": claim.paper, "code_versions": ",".join(map(str, versions)), "note": note,
+                     "command": "" if decided(v.verdict) else claim.command})
     return pd.DataFrame(rows)
 
 
@@ -462,13 +354,14 @@ def to_markdown(table: pd.DataFrame, runs_root: str, profile: str) -> str:
     """paper_figures/claims.md: the table, then the rule as its footer."""
     lines = [f"# The paper's claims, judged from the runs in `{runs_root}` (profile `{profile}`)", "",
              "The claim column quotes the paper; 'runs' counts the finished runs the verdict read.", "",
-             "| claim (quoted) | source | kind | verdict | runs (seeds, tasks) | ours | paper | to do |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| claim (quoted) | source | kind | verdict | runs (seeds, tasks) | ours | power (seeds to find the paper's "
+             "difference; what the seeds find now) | paper | to do |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in table.itertuples():
         cell = lambda x: str(x).replace("|", "/")  # noqa: E731
         todo = cell(r.command) + (f" ({r.note})" if r.note else "")
         lines.append(f"| \"{cell(r.text)}\" | {r.source} | {cell(r.kind)} | **{r.verdict}** | {r.runs} ({r.seeds}, {r.tasks}) | "
-                     f"{cell(r.ours) or '-'} | {cell(r.paper)} | {todo or '-'} |")
+                     f"{cell(r.ours) or '-'} | {cell(getattr(r, 'power', '')) or '-'} | {cell(r.paper)} | {todo or '-'} |")
     lines += ["", RULE, ""]
     return "\n".join(lines)
 
@@ -480,10 +373,27 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--profile", "--preset", default="small", choices=PROFILES)
     p.add_argument("--results", default="results", help="folder of claims.csv (and fig1.csv, read)")
     p.add_argument("--figures", default="paper_figures", help="folder of claims.md")
+    p.add_argument("--next", action="store_true", help="print the runs that would settle the most undecided claims per "
+                   "CPU-hour, ranked, with the command that trains each; writes no table")
+    p.add_argument("--write-queue", nargs="?", const="scripts/evidence_queue.txt", default=None, metavar="PATH",
+                   help="with --next: also write them as the evidence lanes' queue (default PATH "
+                        "scripts/evidence_queue.txt, which running lanes read before each run)")
+    p.add_argument("--max-seeds", type=int, default=10, help="with --next: queue no comparison that needs more seeds a side")
+    p.add_argument("--lane-root", default=None, help="with --next: the lanes' run directories ($EVIDENCE_RUNS, else "
+                   "/root/moser-evidence), for the commands and Fig. 7's camera sources")
+    p.add_argument("--bench", default="results/bench", help="with --next: the benchmarks the CPU hours come from")
     args = p.parse_args(argv)
-    from reproduce.results.collect import check_writable
+    if args.write_queue and not args.next:
+        p.error("--write-queue goes with --next")
+    if args.write_queue and args.profile != "small":
+        p.error("--write-queue: the evidence lanes train `small` only")
+    if args.max_seeds < 1:
+        p.error(f"--max-seeds must be >= 1, got {args.max_seeds}")
+    from reproduce.results.collect import check_writable, write_csv_atomic, write_text_atomic
 
     try:
+        if args.next:
+            return _next(args)
         check_writable(args.results, "--results")
         check_writable(args.figures, "--figures")
         frame = load_runs(args.runs, args.profile)
@@ -491,8 +401,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as err:
         print(f"reproduce claims: error: {err}", file=sys.stderr)
         return 2
-    from reproduce.results.collect import write_csv_atomic, write_text_atomic
-
     results, figures = Path(args.results), Path(args.figures)
     try:
         write_csv_atomic(table, results / "claims.csv")
@@ -503,4 +411,20 @@ def main(argv: list[str] | None = None) -> int:
     for r in table.itertuples():
         print(f"{r.verdict:<20} {r.claim:<16} runs {r.runs:>3} (seeds {r.seeds}, tasks {r.tasks})  {r.text}")
     print(f"wrote {results / 'claims.csv'} and {figures / 'claims.md'}")
+    return 0
+
+
+def _next(args: argparse.Namespace) -> int:
+    """`reproduce claims --next [--write-queue [PATH]]` (reproduce/analyses/next_runs.py)."""
+    import os
+
+    from reproduce.analyses import next_runs
+
+    frame = load_runs(args.runs, args.profile)
+    root = args.lane_root or os.environ.get("EVIDENCE_RUNS") or next_runs.LANE_ROOT
+    plan = next_runs.rank(judge_all(frame, Path(args.results)), frame, args.profile, args.max_seeds, root, args.bench)
+    print(next_runs.format_plan(plan, args.profile))
+    if args.write_queue:
+        ready, waiting = next_runs.write_queue(plan, Path(args.write_queue))
+        print(f"wrote {args.write_queue}: {ready} runs" + (f" ({waiting} more wait for their camera source)" if waiting else ""))
     return 0

@@ -72,6 +72,8 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--collect-only", action="store_true",
                    help="train nothing: collect what every run has logged so far (unfinished ones included) and draw")
     p.add_argument("--results", default="results", help="folder of results/<experiment>.csv (default results)")
+    p.add_argument("--replace", action="store_true", help="collection drops the rows of runs the previous "
+                   "results/<experiment>.csv held but --runs no longer has (default: they are kept)")
     p.add_argument("--figures", default="paper_figures", help="folder of the figures and tables drawn at the end "
                    "(default paper_figures)")
     p.add_argument("--bench", default="results/bench", help="benchmark JSONs the dry run projects hours from")
@@ -132,7 +134,12 @@ def collect_results(experiment: str, runs, args) -> None:
 
     done = [r for r in runs if RunDir(r.run_dir(args.runs)).is_done()]
     taken = [r for r in runs if (RunDir(r.run_dir(args.runs)) / RunDir.EVAL).exists()]
-    path = collect(experiment, taken, root=args.runs, out=args.results)
+    if not taken:
+        kept = Path(args.results) / f"{experiment}.csv"
+        raise ResultsError(f"none of the {len(runs)} runs of {experiment} has logged an evaluation under {args.runs}/ (e.g. "
+                           f"{runs[0].run_dir(args.runs) if runs else args.runs}); nothing written"
+                           f"{f', {kept} is kept' if kept.exists() else ''}. Check --runs and --profile")
+    path = collect(experiment, taken, root=args.runs, out=args.results, replace=getattr(args, "replace", False))
     print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
     failed = [r.run_dir(args.runs) for r in taken if r not in done and RunDir(r.run_dir(args.runs)).failure() is not None]
     partial = [r.run_dir(args.runs) for r in taken if r not in done and r.run_dir(args.runs) not in failed]

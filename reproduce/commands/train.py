@@ -23,6 +23,9 @@ def parser() -> argparse.ArgumentParser:
                    help="paper, small, smoke, or a method's own (default small); --profile is the same option")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--run-dir", default=None, help="default runs/<method>/<task>/<preset>/default/seed<k>")
+    p.add_argument("--variant", default=None,
+                   help="a named override set: paper-literal (Eq. 4 as printed), startpose (a fixed camera at the task's "
+                        "start pose), -amim/-nfp/-frm/-vwm, ... (docs/moser.md); the run directory says its name")
     p.add_argument("--print-config", action="store_true", help="print the resolved config and exit")
     p.add_argument("overrides", nargs="*", help="dotted overrides, e.g. model.condition=none intrinsic.amim=0")
     return p
@@ -34,17 +37,22 @@ def main(argv: list[str] | None = None) -> int:
     from harness.config import ConfigError, to_dict
 
     try:
-        cfg = method_config(args.method, args.preset, args.overrides, **top)
+        overrides = list(args.overrides)
+        if args.variant:
+            from reproduce.experiments import named_variant
+
+            overrides = [*named_variant(args.variant, args.task or "walker_walk"), *overrides]
+        cfg = method_config(args.method, args.preset, overrides, **top)
         from harness.envs import get_task
 
         get_task(cfg.task)
-    except (ConfigError, UnknownMethodError, KeyError, ValueError) as err:
+    except (ConfigError, UnknownMethodError, KeyError, ValueError) as err:  # ExperimentError is a ValueError
         print(f"reproduce train: {err}", file=sys.stderr)
         return 2
     if args.print_config:
         print(json.dumps(to_dict(cfg), indent=2))
         return 0
-    run_dir = Path(args.run_dir) if args.run_dir else Path(RunSpec(args.method, cfg.task, cfg.seed, args.preset).run_dir())
+    run_dir = Path(args.run_dir) if args.run_dir else Path(RunSpec(args.method, cfg.task, cfg.seed, args.preset, variant=args.variant or "").run_dir())
     from harness.trainer import ConfigMismatchError, RunBusyError, RunFailedError
 
     try:  # the trainer takes the run's lock itself: a sweep never trains this directory meanwhile

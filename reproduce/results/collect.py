@@ -173,6 +173,21 @@ def _previous_rows(path: Path, keys: set[tuple], columns: list[str]) -> pd.DataF
     return old[mine].reindex(columns=columns)
 
 
+def _all_keys(path: Path) -> set[tuple]:
+    """Every (method, variant, task, seed, profile) of a results CSV (empty when unreadable)."""
+    try:
+        old = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
+        return set()
+    cols = ["method", "variant", "task", "seed", "profile"]
+    if not all(c in old for c in cols):
+        return set()
+    try:
+        return {(m, v, t, int(sd), pr) for m, v, t, sd, pr in old[cols].itertuples(index=False)}
+    except ValueError:  # a seed that is not a number: not a results CSV of ours
+        return set()
+
+
 class UnwritableError(ResultsError):
     """An output folder that cannot be created or written."""
 
@@ -197,6 +212,7 @@ def write_text_atomic(text: str, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from colleagues on a shared machine
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(text)
         os.replace(tmp, path)
@@ -205,26 +221,47 @@ def write_text_atomic(text: str, path: Path) -> None:
         raise
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_csv_atomic(frame: pd.DataFrame, path: Path) -> None:
     """Write `frame` to `path` atomically (write_text_atomic)."""
     write_text_atomic(frame.to_csv(index=False), path)
 
 
-def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results") -> Path:
+def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results", replace: bool = False) -> Path:
     """Gather `runs`' CSVs into <out>/<experiment>.csv (atomically) and return its path.
 
     Runs without a CSV (or with a header only) are skipped and named in one line on stderr. A run
     whose CSV cannot be read is named too, and the rows the previous <experiment>.csv held for it
-    are kept: results never shrink because one file broke.
+    are kept: results never shrink because one file broke. With no run to collect at all, nothing
+    is written (ResultsError naming the folder). Rows of the previous file for runs not gathered now
+    are kept unless `replace`: an empty or mistyped --runs never replaces a result.
     """
     tidy, skipped, unreadable = gather(experiment, runs, root)
     path = Path(out) / f"{experiment}.csv"
+    if tidy.empty and not unreadable:
+        source = get_experiment(experiment).source
+        raise ResultsError(f"no run of {experiment} under {root}/ has {source}.csv rows (looked for {len(dict.fromkeys(runs))} "
+                           f"run directories, e.g. {runs[0].run_dir(root) if runs else root}); nothing written"
+                           f"{f', {path} is kept' if path.exists() else ''}. Check --runs")
     if unreadable:
         kept = _previous_rows(path, set(unreadable), list(tidy.columns)) if path.exists() else tidy.iloc[:0]
         tidy = pd.concat([tidy, kept], ignore_index=True) if len(kept) else tidy
         for why in unreadable.values():
             print(f"[collect] {experiment}: {why}; its previous rows in {path} are kept ({len(kept)} rows in all "
                   "for the unreadable runs)", file=sys.stderr)
+    if path.exists() and not replace:
+        keys = ["method", "variant", "task", "seed", "profile"]
+        now = {(m, "" if pd.isna(v) else v, t, int(sd), pr) for m, v, t, sd, pr in tidy[keys].itertuples(index=False)}
+        old = _previous_rows(path, _all_keys(path) - now, list(tidy.columns))
+        if len(old):
+            tidy = pd.concat([tidy, old], ignore_index=True)
+            print(f"[collect] {experiment}: kept {len(old.groupby(keys))} run(s) of the previous {path} not found under "
+                  f"{root}/ (--replace drops them)", file=sys.stderr)
     write_csv_atomic(tidy, path)
     n_runs = len(tidy.groupby(["method", "variant", "task", "seed", "profile"])) if len(tidy) else 0
     print(f"[collect] {experiment}: {n_runs} run(s), {len(tidy)} rows -> {path}", file=sys.stderr)

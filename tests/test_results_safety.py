@@ -1,0 +1,58 @@
+"""Results only grow (design decision 16): collection never writes fewer runs than the file it
+replaces unless asked, refuses when it finds nothing, and writes files others can read."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from reproduce.registry import RunSpec
+from reproduce.results.collect import ResultsError, collect
+
+RUNS = [RunSpec("moser", "walker_walk", seed, "smoke") for seed in (0, 1)]
+
+
+def _write_run(root: Path, run: RunSpec, returns: list[float]) -> None:
+    folder = Path(run.run_dir(str(root)))
+    folder.mkdir(parents=True)
+    lines = ["step,return"] + [f"{1000 * i},{r}" for i, r in enumerate(returns)]
+    (folder / "eval.csv").write_text("\n".join(lines) + "\n")
+
+
+def test_a_narrower_collection_keeps_the_other_runs_unless_replace(tmp_path):
+    runs, out = tmp_path / "runs", tmp_path / "results"
+    _write_run(runs, RUNS[0], [1.0, 2.0])
+    _write_run(runs, RUNS[1], [3.0, 4.0, 5.0])
+    path = collect("fig3", RUNS, root=str(runs), out=str(out))
+    assert len(pd.read_csv(path)) == 5
+    elsewhere = tmp_path / "other_runs"
+    _write_run(elsewhere, RUNS[0], [7.0, 8.0])  # seed 0 again, now with other numbers; seed 1 is not here
+    frame = pd.read_csv(collect("fig3", RUNS, root=str(elsewhere), out=str(out)))
+    assert sorted(frame[frame.seed == 0]["return"]) == [7.0, 8.0]  # a gathered run replaces its own rows
+    assert sorted(frame[frame.seed == 1]["return"]) == [3.0, 4.0, 5.0]  # the run not found is kept
+    frame = pd.read_csv(collect("fig3", RUNS, root=str(elsewhere), out=str(out), replace=True))
+    assert set(frame.seed) == {0} and len(frame) == 2
+
+
+def test_nothing_to_collect_writes_nothing(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "fig3.csv").write_text("kept\n")
+    with pytest.raises(ResultsError, match="nothing written, .*fig3.csv is kept"):
+        collect("fig3", RUNS, root=str(tmp_path / "typo"), out=str(out))
+    with pytest.raises(ResultsError, match="nothing written"):
+        collect("fig3", [], root=str(tmp_path / "typo"), out=str(out))
+    assert (out / "fig3.csv").read_text() == "kept\n"
+
+
+def test_results_are_readable_by_others(tmp_path):
+    runs = tmp_path / "runs"
+    _write_run(runs, RUNS[0], [1.0])
+    old = os.umask(0o022)
+    try:
+        path = collect("fig3", RUNS[:1], root=str(runs), out=str(tmp_path / "results"))
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o644
