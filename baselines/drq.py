@@ -170,7 +170,8 @@ class PixelAgent:
     gives `policy_action`, `train_step`, `checkpoint` and `restore` (DrqAgent: SAC; baselines/drqv2.py:
     DDPG)."""
 
-    metrics: tuple[str, ...] = ("alpha_loss", "batch_reward")
+    metrics: tuple[str, ...] = ()
+    """train.csv columns beyond the trainer's own: a subclass declares its learner's update scalars."""
     """train.csv columns this agent reports beyond the trainer's own (harness/trainer.py)."""
 
     def __init__(self, cfg: PixelConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
@@ -291,6 +292,9 @@ class PixelAgent:
 
 class DrqAgent(PixelAgent):
     """DrQ / MF-multiview / MF-joint behind the trainer's agent interface."""
+
+    metrics: tuple[str, ...] = ("critic_loss", "actor_loss", "alpha_loss", "entropy", "alpha", "batch_reward")
+    """harness.sac.SAC.update's scalars, each averaged over the updates that report it."""
 
     def __init__(self, cfg: DrqConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
                  device, rng: np.random.Generator, split_heads: bool = False):

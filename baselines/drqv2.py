@@ -169,7 +169,7 @@ def make_pixel_encoder(in_channels: int, depth: int, image_size: int):
 class DrqV2Agent(PixelAgent):
     """DrQ-v2 behind the trainer's agent interface; SUGARL (baselines/sugarl.py) extends it."""
 
-    metrics: tuple[str, ...] = ("batch_reward", "explore_std")
+    metrics: tuple[str, ...] = ("critic_loss", "actor_loss", "batch_reward", "explore_std")
     """train.csv columns beyond the trainer's own: the batch's mean return and the exploration std."""
 
     def __init__(self, cfg: DrqV2Config, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,

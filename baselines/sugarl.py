@@ -122,7 +122,7 @@ def make_inverse_model(repr_dim: int, state_dim: int, motor_dim: int, feature_di
 class SugarlAgent(DrqV2Agent):
     """DrQ-v2 agent with SUGARL's per-part heads, inverse model and sensorimotor reward (fovea or camera)."""
 
-    metrics = (*DrqV2Agent.metrics, "inverse_loss", "motor_action_var")
+    metrics = (*DrqV2Agent.metrics, "inverse_loss", "motor_action_var", "sugarl_reward")
     """Beyond DrQ-v2's: the inverse model's loss and the batch's motor-action variance (the loss of
     predicting the batch mean: an inverse model that learns nothing sits at it)."""
     NETS = (*DrqV2Agent.NETS, "inverse", "inverse_opt")

@@ -9,6 +9,7 @@ first, so a resumed run can refuse a changed one (harness/rundir.py RunDir.check
 from __future__ import annotations
 
 import dataclasses
+import math
 import functools
 import json
 import types
@@ -301,6 +302,13 @@ def resolve_camera(cfg: Any) -> Any:
     run = Path(cam.from_run)
     if not (run / "DONE").exists() or not (run / "eval.csv").exists():
         raise ConfigError(f"camera.from_run={cam.from_run!r} is not a finished run (no DONE and eval.csv there)")
+    try:
+        source_task = json.loads((run / "config.json").read_text()).get("task")
+    except (OSError, json.JSONDecodeError, AttributeError):
+        source_task = None
+    if source_task is not None and source_task != cfg.task:
+        raise ConfigError(f"camera.from_run={cam.from_run!r} is a run of {source_task}, not of {cfg.task}: its camera "
+                          "was learned for another scene. Give that pose as camera.pose=d,az,el if you mean it")
     with open(run / "eval.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     try:
@@ -352,10 +360,37 @@ def _check_run_fields(cfg: RunConfig) -> None:
         value = getattr(cfg, name)
         if not isinstance(value, int) or isinstance(value, bool) or value < 0:
             raise ConfigError(f"{name} must be an integer >= 0, got {value!r}")
+    if cfg.replay_capacity > MAX_REPLAY_CAPACITY:
+        raise ConfigError(f"replay_capacity={cfg.replay_capacity} is above {MAX_REPLAY_CAPACITY:,} agent steps "
+                          "(the paper's 1M plus room); the projected memory is in `reproduce <experiment> --dry-run`")
+    check_numbers(cfg)
     _validate_camera(cfg)
     from harness.loggers import check_logger  # numpy only; tensorboard is looked for, not imported
 
     check_logger(cfg.logger)
+
+
+MAX_REPLAY_CAPACITY = 10_000_000
+"""Agent steps a replay may hold: 10x the paper's 1M (a 64x64 frame is 12 KB, so 120 GB uncompressed)."""
+
+
+def check_numbers(cfg: Any, prefix: str = "") -> None:
+    """ConfigError naming the option for numbers that cannot work, in every group of `cfg`: a float
+    that is not finite, a learning rate (a field ending in `lr`) below 0, a discount
+    (`gamma`, `discount`) outside (0, 1], a Polyak rate (`tau`) outside (0, 1]."""
+    for f in dataclasses.fields(cfg):
+        value, name = getattr(cfg, f.name), prefix + f.name
+        if dataclasses.is_dataclass(value):
+            check_numbers(value, name + ".")
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} must be a finite number, got {value}")
+        if f.name.endswith("lr") and value < 0:  # 0 freezes a part, which tests and probes use
+            raise ConfigError(f"{name} is a learning rate and must be >= 0, got {value}")
+        if f.name in ("gamma", "discount", "tau") and not 0 < value <= 1:
+            raise ConfigError(f"{name} must be in (0, 1], got {value}")
 
 
 def check_positive(cfg: Any, dotted: tuple[str, ...]) -> None:

@@ -11,15 +11,29 @@ import torch.nn.functional as F
 from torch import nn
 
 
-def mlp(inp: int, hidden: int, layers: int, out: int, act: type[nn.Module] = nn.ELU) -> nn.Sequential:
-    """`layers` hidden layers of width `hidden` with activation `act`, then a linear output."""
+class MLP(nn.Sequential):
+    """nn.Sequential over the last axis, run on a 2-D view of its input: an in-place activation
+    then acts on a matrix product's own output, where on a view of it autograd would add copies."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        lead = x.shape[:-1]
+        y = super().forward(x.reshape(-1, x.shape[-1]))
+        return y.reshape(*lead, y.shape[-1])
+
+
+def mlp(inp: int, hidden: int, layers: int, out: int, act: type[nn.Module] = nn.ELU) -> MLP:
+    """`layers` hidden layers of width `hidden` with activation `act`, then a linear output.
+
+    ELUs run in place: the same values, and their backward reads the output (exp(x) = y + 1 for
+    x < 0) instead of recomputing exp(x), about 3x faster.
+    """
     mods: list[nn.Module] = []
     width = inp
     for _ in range(layers):
-        mods += [nn.Linear(width, hidden), act()]
+        mods += [nn.Linear(width, hidden), act(inplace=True) if act is nn.ELU else act()]
         width = hidden
     mods.append(nn.Linear(width, out))
-    return nn.Sequential(*mods)
+    return MLP(*mods)
 
 
 def preprocess(pixels: torch.Tensor) -> torch.Tensor:
@@ -58,9 +72,9 @@ class ConvEncoder(nn.Module):
         memory format the convolutions take (channels-last on batches of CHANNELS_LAST_MIN_IMAGES
         or more); float input is taken as preprocessed."""
         if self.channels_last and math.prod(pixels.shape[:-3]) >= self.CHANNELS_LAST_MIN_IMAGES:
-            flat = pixels.reshape(-1, *pixels.shape[-3:])
-            # uint8 before preprocess: a quarter of the bytes to move
-            pixels = flat.contiguous(memory_format=torch.channels_last).reshape(pixels.shape)
+            # uint8 before preprocess: a quarter of the bytes to move; stacking the channel planes
+            # is the same copy 1.5x faster than .contiguous(memory_format=torch.channels_last)
+            pixels = torch.stack(pixels.unbind(-3), -1).movedim(-1, -3)
         return preprocess(pixels) if pixels.dtype == torch.uint8 else pixels
 
     def forward(self, pixels: torch.Tensor) -> torch.Tensor:
@@ -74,7 +88,10 @@ class ConvEncoder(nn.Module):
 class ConvDecoder(nn.Module):
     """Linear -> (32*depth, 1, 1) -> transposed convs k(5,5,6,6) stride 2: 1 -> 5 -> 13 -> 30 -> 64.
 
-    Returns the mean of a unit-variance Gaussian over pixels in the preprocessed scale.
+    Returns the mean of a unit-variance Gaussian over pixels in the preprocessed scale. The layers
+    and parameters are the release's; forward computes the first as one matrix product (its input
+    is 1x1), the last two by column phases (transposed_conv_stride2), the biases outside the
+    convolution kernels: the same sums, in another order.
     """
 
     def __init__(self, inp: int, out_channels: int = 3, depth: int = 32, channels_last: bool = True):
@@ -108,10 +125,21 @@ class ConvDecoder(nn.Module):
         # up to 7x slower forward and 2x slower backward with one (bf16 worst). Under autocast the
         # fp32 bias makes the sum fp32, which is also what the image log-likelihood needs.
         for conv in (self.deconvs[2], self.deconvs[4]):
-            h = F.relu(transposed_conv_stride2(h, conv.weight) + conv.bias.view(-1, 1, 1))
+            h = F.relu(add_channel_bias(transposed_conv_stride2(h, conv.weight), conv.bias))
         last = self.deconvs[6]
-        y = transposed_conv_stride2(h, last.weight) + last.bias.view(-1, 1, 1)
+        y = add_channel_bias(transposed_conv_stride2(h, last.weight), last.bias)
         return y.reshape(*lead, *y.shape[1:])
+
+
+def add_channel_bias(y: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """y + bias.view(-1, 1, 1) for (N, C, H, W) y. Channels-last y is added to as rows of W*C
+    values (the bias repeated W times): the same sums, 2-4x faster than the broadcast, whose
+    innermost run is only the C channels."""
+    if not (y.is_contiguous(memory_format=torch.channels_last) and y.shape[1] > 1):
+        return y + bias.view(-1, 1, 1)
+    n, c, h, w = y.shape
+    rows = y.permute(0, 2, 3, 1).reshape(n, h, w * c)
+    return (rows + bias.repeat(w)).reshape(n, h, w, c).permute(0, 3, 1, 2)
 
 
 def transposed_conv_stride2(x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:

@@ -1,4 +1,4 @@
-"""The run directory: the unit of resume (design decision 4), and its one owner, `RunDir`.
+"""The run directory: the unit of resume (docs/moser.md, "The run directory"), and its one owner, `RunDir`.
 
     <run>/config.json     resolved config, written first
     <run>/env.json        package versions, git sha, device, learning-math history, threads

@@ -1,4 +1,4 @@
-"""The one training loop (design decision 9): seed steps, the update schedule, evaluation with
+"""The one training loop (docs/extending.md, "The agent"): seed steps, the update schedule, evaluation with
 the sensory policy acting, CSV logs, checkpoints and resume.
 
 A method is an agent (the contract: harness/agent.py) built from an AgentContext; baselines add
@@ -30,13 +30,10 @@ from harness.rundir import (LOCK, ConfigMismatchError, CsvLog, RunDir, atomic_sa
 __all__ = ["Trainer", "train", "episode_seed", "check_run_config", "ConfigMismatchError", "RunFailedError", "RunBusyError",
            "TRAIN_COLUMNS", "EVAL_COLUMNS"]
 
-TRAIN_COLUMNS = [
-    "step", "episode", "return", "length", "camera_d", "camera_az", "camera_el",
-    "sensor_reward", "r_amim", "r_nfp", "r_frm", "r_env", "sensor_out_of_bounds", "sensor_alpha",
-    "sensor_critic_loss", "sensor_actor_loss", "sensor_entropy",
-    "model_loss", "kl", "obs_loss", "reward_loss", "prior_entropy", "post_entropy", "model_grad_norm",
-    "actor_loss", "critic_loss", "imag_return", "alpha", "entropy", "sugarl_reward", "updates", "steps_per_s", "wall_s",
-]
+TRAIN_COLUMNS = ["step", "episode", "return", "length", "camera_d", "camera_az", "camera_el", "updates", "steps_per_s",
+                 "wall_s"]
+"""The trainer's own train.csv columns; the agent's `metrics` follow them, so a method's train.csv
+holds its own metrics and no other method's."""
 EVAL_COLUMNS = [
     "step", "return", "return_std", "return_min", "return_max", "episodes",
     "camera_d", "camera_az", "camera_el", "final_camera_d", "final_camera_az", "final_camera_el", "wall_s",
@@ -134,6 +131,9 @@ class Trainer:
         warning = emulated_bf16_warning(cfg.precision, self.device)
         if warning:
             print(warning, flush=True)
+        if cfg.seed_env_steps >= cfg.total_env_steps:  # allowed: such a run may be resumed with a larger budget
+            print(f"[config] warning: seed_env_steps={cfg.seed_env_steps} is not below total_env_steps="
+                  f"{cfg.total_env_steps}: this run collects random-policy steps only and never trains", flush=True)
         self.env = run_env(cfg, env_variant)
         self.eval_env = run_env(cfg, env_variant, evaluation=True)
         self.action_repeat = self.env.task.action_repeat
@@ -143,7 +143,8 @@ class Trainer:
         self.agent = check_agent(make_agent(ctx), make_agent)
         self.counters = Counters()
         self._resume()
-        # train.csv: the trainer's columns, then the metrics the agent declares (no whitelist).
+        # train.csv: the trainer's columns, then exactly the metrics the agent declares. An older run's
+        # header keeps every column it has (CsvLog adds the missing ones after them, drops none).
         self.train_columns = TRAIN_COLUMNS + [m for m in getattr(self.agent, "metrics", ()) if m not in TRAIN_COLUMNS]
         self.train_log = CsvLog(self.rundir / RunDir.TRAIN, self.train_columns)
         self.eval_log = CsvLog(self.rundir / RunDir.EVAL, EVAL_COLUMNS)

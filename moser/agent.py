@@ -24,13 +24,22 @@ from moser.sensory_sac import SensorySAC
 from moser.world_model import WorldModel
 
 MODES = ("seed", "train", "eval")
+MODEL_METRICS = ("model_loss", "kl", "obs_loss", "reward_loss", "prior_entropy", "post_entropy", "model_grad_norm",
+                 "actor_loss", "critic_loss", "imag_return", "actor_grad_norm", "imag_reward")
+"""train.csv columns of the world model's and the motor actor-critic's updates (WorldModel.train_step,
+MotorActorCritic.train_step), averaged over an episode's updates."""
+SENSORY_METRICS = ("sensor_reward", "r_amim", "r_nfp", "r_frm", "r_env", "sensor_out_of_bounds", "sensor_alpha",
+                   "sensor_critic_loss", "sensor_actor_loss", "sensor_entropy", "sensor_alpha_loss", "sensor_batch_reward")
+"""train.csv columns of the sensory policy: r^s and its raw terms (r_env for MB-free), and the sensory
+SAC's update scalars (harness/sac.py, prefixed sensor_); episode means."""
 
 
 class MoserAgent:
     """Acting, learning and checkpointing for one MOSER run."""
 
-    metrics: tuple[str, ...] = ("actor_grad_norm", "imag_reward", "sensor_alpha_loss", "sensor_batch_reward")
-    """train.csv columns this agent reports beyond the trainer's own (harness/trainer.py)."""
+    metrics: tuple[str, ...] = MODEL_METRICS + SENSORY_METRICS
+    """train.csv columns this agent reports beyond the trainer's own (harness/trainer.py); without an
+    active camera (DreamerV2, MB-multiview) the instance's are MODEL_METRICS only."""
 
     def __init__(self, cfg: MoserConfig, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
                  device: torch.device, rng: np.random.Generator, active_camera: bool = True):
@@ -41,6 +50,8 @@ class MoserAgent:
         self.wm = WorldModel(cfg.model, motor_dim, pixel_shape[0], pixel_shape[-1], self.autocast_dtype).to(device)
         self.motor = MotorActorCritic(self.wm.rssm.feat_size, motor_dim, cfg.motor, self.autocast_dtype).to(device)
         self.sensory = SensorySAC(cfg.sensory, device=device) if active_camera else None
+        if self.sensory is None:  # no sensory policy: no sensory columns in train.csv
+            self.metrics = MODEL_METRICS
         self.replay = SequenceReplay(capacity, pixel_shape, motor_dim)
         if device.type == "cpu":
             keep_freed_memory()  # after the replay's allocation: harness/malloc.py

@@ -42,6 +42,9 @@ def __getattr__(name: str):
         return version()
     if name not in _API:
         raise AttributeError(f"module 'reproduce' has no attribute {name!r}")
+    from reproduce.plugins import load_plugins
+
+    load_plugins()  # the API sees plugins' methods, tasks and experiments as the commands do
     module, _, attr = _API[name].partition(":")
     return getattr(importlib.import_module(module), attr)
 

@@ -43,7 +43,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 def register_command(name: str, target: str, help_text: str, replace: bool = False) -> None:
     """Add `reproduce NAME` running 'module:function(argv) -> exit code' (an analysis, a tool);
-    plugin modules call it (reproduce/registry.py load_plugins, docs/extending.md)."""
+    plugin modules call it (reproduce/plugins.py, docs/extending.md)."""
     if ":" not in target:
         raise ValueError(f"command {name!r}: target must be 'module:function', got {target!r}")
     if name in COMMANDS and not replace and COMMANDS[name][0] != target:
@@ -87,6 +87,9 @@ def _one_line_usage_errors() -> None:
 
 def _dispatch(argv: list[str]) -> int:
     if not argv or argv[0] in ("-h", "--help"):
+        from reproduce.plugins import load_plugins
+
+        load_plugins()  # the usage lists plugins' commands and experiments too
         print(_usage())
         return 0
     if argv[0] in ("--version", "-V"):
@@ -96,6 +99,9 @@ def _dispatch(argv: list[str]) -> int:
         return 0
     name, rest = argv[0], argv[1:]
     from reproduce.experiments import EXPERIMENTS
+    from reproduce.plugins import load_plugins
+
+    load_plugins()  # after the registries exist, before any name is looked up in them
 
     if name in EXPERIMENTS and name not in COMMANDS:
         from reproduce.commands.experiment import main as experiment_main

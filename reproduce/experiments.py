@@ -66,12 +66,16 @@ class ExperimentSpec:
     """The paper's side in the report: what its figure shows (captions quoted where short)."""
     paper_numbers: tuple[str, tuple[str, ...] | None] | None = None
     """(appendix table, its tasks or None for all) whose published numbers the report shows beside ours."""
-    kind: str = "runs"
-    """'runs': trainer runs from its cells, collected into results/<name>.csv and drawn by `drawer`.
-    'jobs': its own units of work from `jobs` (Fig. 1's MINE pipeline), run and drawn by its own
-    command `reproduce <name>`, which writes <figures>/<name>.png and results/<name>.csv itself."""
-    jobs: str = ""
-    """kind 'jobs': 'module:function(profile, seeds=None, viewpoints=None, out=...) -> list[Job]'."""
+    hooks: str = ""
+    """'module:attr' of its three hooks, what it runs, how its results are collected and how it is
+    drawn (reproduce/hooks.py Hooks); empty: trainer runs from its cells, collected into
+    results/<name>.csv and drawn by `drawer` (reproduce.hooks.TrainerRuns). Fig. 1's MINE
+    pipeline has its own: reproduce/fig1/hooks.py."""
+
+    @property
+    def kind(self) -> str:
+        """'runs' (trainer runs from its cells) or 'jobs' (its own hooks' units of work)."""
+        return "jobs" if self.hooks else "runs"
 
 
 _ABLATION_VARIANTS = tuple((f"-{name}", (override,)) for name, (override, _) in ABLATIONS.items())
@@ -120,7 +124,7 @@ def _camera_question_cells(tasks: tuple[str, ...]) -> tuple[Cell, ...]:
 
 EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
     ExperimentSpec("fig1", "Fig. 1 (appendix D.1)", "MINE estimate of I(image; state) per Walker2d viewpoint against "
-                   "the return of a policy trained there", kind="jobs", jobs="reproduce.sweep.jobs:fig1_jobs",
+                   "the return of a policy trained there", hooks="reproduce.fig1.hooks:FIG1",
                    paper="Fig. 1 / appendix D.1: the mutual information between image and state differs across "
                          "viewpoints and tracks the return of a policy trained from each viewpoint."),
     ExperimentSpec("fig3", "Fig. 3", "DMC learning curves: MOSER and the five baselines on four tasks",
@@ -207,8 +211,8 @@ def register_experiment(spec: ExperimentSpec, replace: bool = False) -> Experime
         _check(cell.methods, METHODS, "method")
         _check(cell.tasks, tuple(TASKS), "task")
     _check(spec.reads, EXPERIMENTS, "experiment")
-    if spec.kind not in ("runs", "jobs") or (spec.kind == "jobs") != bool(spec.jobs):
-        raise ExperimentError(f"experiment {spec.name!r}: kind must be 'runs' (cells) or 'jobs' (with a jobs target)")
+    if spec.hooks and ":" not in spec.hooks:
+        raise ExperimentError(f"experiment {spec.name!r}: hooks must be 'module:attr', got {spec.hooks!r}")
     if spec.source not in ("eval", "train"):
         raise ExperimentError(f"experiment {spec.name!r}: source must be 'eval' or 'train', got {spec.source!r}")
     if spec.name in EXPERIMENTS and not replace and EXPERIMENTS[spec.name] != spec:

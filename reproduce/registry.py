@@ -1,15 +1,14 @@
 """Registries of methods, ablations, experiments and profiles, as data.
 
 Methods are reached through lazy 'module:attr' strings, so listing and planning import neither
-torch nor dm_control (design decision 10). A method from outside this project registers itself
-with `register_method` from a module named in $REPRODUCE_PLUGINS (comma-separated) or in the
-`moser_repro.plugins` entry-point group; both are imported when this module is (docs/extending.md). Experiments are data in reproduce/experiments.py; they
+torch nor dm_control (docs/extending.md). A method from outside this project registers itself
+with `register_method` from a plugin module, which the entry points import once this module and
+reproduce/experiments.py are whole (reproduce/plugins.py). Experiments are data in reproduce/experiments.py; they
 expand into RunSpecs, which the sweep runner (reproduce/sweep/jobs.py) hands to each method's trainer.
 """
 from __future__ import annotations
 
 import importlib
-import os
 from dataclasses import dataclass, field
 
 
@@ -93,8 +92,6 @@ METHODS: dict[str, MethodSpec] = {
 
 
 ENV_VARIANTS = ("active", "fixed", "multiview", "fovea")
-PLUGINS_ENV = "REPRODUCE_PLUGINS"
-PLUGIN_GROUP = "moser_repro.plugins"
 
 
 def register_method(spec: MethodSpec, replace: bool = False) -> MethodSpec:
@@ -109,22 +106,6 @@ def register_method(spec: MethodSpec, replace: bool = False) -> MethodSpec:
         raise ValueError(f"method {spec.name!r} is registered already; pick another name or pass replace=True")
     METHODS[spec.name] = spec
     return spec
-
-
-def load_plugins() -> list[str]:
-    """Import the plugin modules of $REPRODUCE_PLUGINS and of the `moser_repro.plugins` entry
-    points (each registers its methods); returns the module names imported."""
-    from importlib import metadata
-
-    names = [n.strip() for n in os.environ.get(PLUGINS_ENV, "").split(",") if n.strip()]
-    names += [ep.value.partition(":")[0] for ep in metadata.entry_points(group=PLUGIN_GROUP)]
-    for name in names:
-        try:
-            importlib.import_module(name)
-        except ImportError as err:
-            raise ImportError(f"plugin module {name!r} ({PLUGINS_ENV} or the {PLUGIN_GROUP} entry points) cannot be "
-                              f"imported: {err}") from None
-    return names
 
 
 class UnknownMethodError(KeyError, ValueError):
@@ -226,5 +207,3 @@ class RunSpec:
         tag = self.variant or "default"
         return f"{root}/{self.method}/{self.task}/{self.profile}/{tag}/seed{self.seed}"
 
-
-load_plugins()  # last: a plugin imports this module's names

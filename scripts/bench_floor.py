@@ -10,12 +10,16 @@ For each method and precision, over one training update (`agent.train(1)`):
 - the update's time, and the ratio update / floor.
 Floor and update are timed interleaved, several repetitions, so load changes hit both alike;
 times are CPU seconds of this one-thread process (wall seconds are saved too); the minimum and
-the median are reported, the ratio per repetition (median and best). Saves
-results/bench/floor_small.json with the machine and the load average.
+the median are reported, the ratio per repetition (best and median). Everything is per update,
+measured over a whole cycle of the method's update schedule (PERIOD: 2 updates for the SAC of the
+DrQ family, whose actor steps every 2nd update). Saves results/bench/floor_<preset>.json with the
+machine and the load average.
 
     OMP_WAIT_POLICY=PASSIVE python scripts/bench_floor.py [--precisions fp32 auto] [--reps 7]
     python scripts/bench_floor.py --methods moser drq --out results/bench/floor_small_drq.json
     python scripts/bench_floor.py --profile    # also print the torch.profiler table per precision
+    mkdir -p /tmp/before && git archive 1ac1e4e | tar -x -C /tmp/before && python scripts/bench_floor.py --before /tmp/before
+                                               # that commit's update and this one's, interleaved
 
 `auto` is what a run with precision=auto computes here (bf16 on a CPU with avx512_bf16 or AMX).
 """
@@ -26,6 +30,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads OpenMP: no spin-waiting beside other jobs
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import json  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
@@ -112,8 +117,9 @@ class Replay:
     def total_flops(self) -> int:
         return sum(self.flops[s] for s in self.order)
 
-    def by_operator(self) -> dict[str, dict]:
-        """Per operator: calls, GFLOP, CPU seconds alone and GFLOP/s (each call timed on its own)."""
+    def by_operator(self, per: int = 1) -> dict[str, dict]:
+        """Per operator: calls, GFLOP, CPU seconds alone and GFLOP/s (each call timed on its own),
+        divided by `per` (the updates recorded)."""
         out: dict[str, dict] = {}
         for sig in self.order:
             func, a, k = self.inputs[sig]
@@ -126,10 +132,12 @@ class Replay:
             row["cpu_s"] += dt
         for row in out.values():
             row["gflop_per_s"] = row["gflop"] / row["cpu_s"] if row["cpu_s"] else None
+            for key in ("calls", "gflop", "cpu_s"):
+                row[key] /= per
         return out
 
-    def shapes(self, top: int = 25) -> list[dict]:
-        """The distinct signatures by FLOPs: operator, input shapes and dtype, calls, GFLOP."""
+    def shapes(self, top: int = 25, per: int = 1) -> list[dict]:
+        """The distinct signatures by FLOPs: operator, input shapes and dtype, calls and GFLOP per update."""
         calls = Counter(self.order)
         rows = []
         for sig, n in calls.items():
@@ -139,11 +147,30 @@ class Replay:
                          "dtype": str(tensors[0].dtype).replace("torch.", "") if tensors else None,
                          "channels_last": any(t.dim() == 4 and t.is_contiguous(memory_format=torch.channels_last)
                                               and not t.is_contiguous() for t in tensors),
-                         "calls": n, "gflop": n * self.flops[sig] / 1e9})
+                         "calls": n / per, "gflop": n * self.flops[sig] / 1e9 / per})
         return sorted(rows, key=lambda r: -r["gflop"])[:top]
 
 
 # ----------------------------------------------------------------------------- methods
+PACKAGES = ("moser", "harness", "baselines", "reproduce", "bench_moser", "bench_baselines")
+
+
+@contextlib.contextmanager
+def code_from(tree: Path):
+    """Import the project's packages from `tree` inside (agents built there keep their code after)."""
+    def drop():
+        for name in [n for n in sys.modules if n.split(".")[0] in PACKAGES]:
+            del sys.modules[name]
+
+    drop()
+    sys.path[:0] = [str(tree), str(tree / "scripts")]
+    try:
+        yield
+    finally:
+        del sys.path[:2]
+        drop()
+
+
 def moser_update(preset: str, precision: str):
     """(update callable, agent): MOSER's training update on scripts/bench_moser.py's synthetic replay."""
     from bench_moser import make_agent
@@ -162,8 +189,20 @@ def baseline_update(method: str, preset: str, precision: str, steps: int = 400):
     return (lambda: agent.train(1)), agent
 
 
-def make_update(method: str, preset: str, precision: str):
-    return moser_update(preset, precision) if method == "moser" else baseline_update(method, preset, precision)
+PERIOD = {"moser": 1}
+"""Updates per measurement: a whole cycle of the method's update schedule (the SAC of the DrQ
+family steps its actor and target every 2nd update, so 2 for every method not listed)."""
+
+
+def make_update(method: str, preset: str, precision: str, period: int):
+    """(callable running `period` updates, agent)."""
+    update, agent = moser_update(preset, precision) if method == "moser" else baseline_update(method, preset, precision)
+
+    def cycle():
+        for _ in range(period):
+            update()
+
+    return cycle, agent
 
 
 # ----------------------------------------------------------------------------- measuring
@@ -177,22 +216,26 @@ def measure(method: str, preset: str, precision: str) -> dict:
     """Count, record and build the floor of one method's update (untimed part)."""
     from harness.precision import precision_name, resolve_precision
 
-    update, agent = make_update(method, preset, precision)
+    from torch.profiler import profile
+
+    period = PERIOD.get(method, 2)
+    update, agent = make_update(method, preset, precision, period)
     update()  # warm-up: first-call allocations, oneDNN primitive creation
-    with FlopCounterMode(display=False) as counter:
-        update()
     recorder = Recorder()
-    with recorder:
+    with FlopCounterMode(display=False) as counter, recorder:  # both see the same updates
         update()
     replay = Replay(recorder.calls)
     replay.run()  # warm-up
-    flops = counter.get_total_flops()
-    return {"method": method, "precision": precision,
+    with profile() as prof:
+        update()
+    return {"method": method, "precision": precision, "period": period,
             "resolved": precision_name(resolve_precision(precision, "cpu")),
-            "update": update, "replay": replay, "flops": flops, "replayed_flops": replay.total_flops(),
-            "flops_by_operator": {str(k): v for k, v in counter.get_flop_counts().get("Global", {}).items()},
-            "aten_calls": sum(recorder.counts.values()), "heavy_calls": len(recorder.calls),
-            "top_operators": dict(recorder.counts.most_common(25))}
+            "update": update, "replay": replay, "flops": counter.get_total_flops() / period,
+            "replayed_flops": replay.total_flops() / period,
+            "flops_by_operator": {str(k): v / period for k, v in counter.get_flop_counts().get("Global", {}).items()},
+            "aten_calls": sum(recorder.counts.values()) / period, "heavy_calls": len(recorder.calls) / period,
+            "profiler_events": len(prof.events()) / period,
+            "top_operators": {k: v / period for k, v in recorder.counts.most_common(25)}}
 
 
 def summary(samples: list[float]) -> dict:
@@ -216,6 +259,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--profile", action="store_true", help="print a torch.profiler table of one update per precision")
     p.add_argument("--label", default="", help="saved with the results (what code was measured)")
+    p.add_argument("--before", default=None, metavar="DIR",
+                   help="also measure the code in DIR (a copy of an earlier commit: git archive <commit> | tar -x -C DIR), "
+                        "interleaved with the working tree's in this one process")
     p.add_argument("--out", default=None, help="default results/bench/floor_<preset>.json")
     args = p.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -226,10 +272,17 @@ def main(argv: list[str] | None = None) -> int:
             "load_average_at_start": os.getloadavg(), "uptime_at_start": uptime, "label": args.label,
             "time": time.strftime("%Y-%m-%dT%H:%M:%S")}
     print(f"[floor] {meta['cpu_model']} threads {meta['threads']} | {uptime}", flush=True)
-    cases = [measure(m, args.preset, prec) for m in args.methods for prec in args.precisions]
+    cases = []
+    trees = ([("before", Path(args.before).resolve())] if args.before else []) + [("after" if args.before else "", ROOT)]
+    for code, tree in trees:
+        with code_from(tree):
+            for m in args.methods:
+                for prec in args.precisions:
+                    cases.append({**measure(m, args.preset, prec), "code": code, "tree": str(tree)})
     for c in cases:
-        print(f"[floor] {c['method']} {c['precision']} ({c['resolved']}): {c['flops'] / 1e9:.2f} GFLOP "
-              f"(replayed {c['replayed_flops'] / 1e9:.2f}), {c['aten_calls']:,} aten calls, {c['heavy_calls']} heavy", flush=True)
+        print(f"[floor] {c['code']} {c['method']} {c['precision']} ({c['resolved']}): {c['flops'] / 1e9:.2f} GFLOP "
+              f"(replayed {c['replayed_flops'] / 1e9:.2f}), {c['aten_calls']:,.0f} aten calls, {c['heavy_calls']:.0f} heavy, "
+              f"{c['profiler_events']:,.0f} profiler events per update", flush=True)
         if args.profile:
             print(profile_table(c["update"]), flush=True)
     times = {id(c): {"floor_cpu": [], "floor_wall": [], "update_cpu": [], "update_wall": []} for c in cases}
@@ -238,17 +291,19 @@ def main(argv: list[str] | None = None) -> int:
             t = times[id(c)]
             for key, fn in (("floor", c["replay"].run), ("update", c["update"])):
                 cpu, wall = _timed(fn)
-                t[f"{key}_cpu"].append(cpu)
-                t[f"{key}_wall"].append(wall)
+                t[f"{key}_cpu"].append(cpu / c["period"])
+                t[f"{key}_wall"].append(wall / c["period"])
         print(f"[floor] repetition {rep + 1}/{args.reps}: " + " | ".join(
-            f"{c['method']} {c['precision']} floor {times[id(c)]['floor_cpu'][-1]:.3f} update {times[id(c)]['update_cpu'][-1]:.3f}"
+            f"{c['code']} {c['method']} {c['precision']} floor {times[id(c)]['floor_cpu'][-1]:.3f} "
+            f"update {times[id(c)]['update_cpu'][-1]:.3f}"
             for c in cases), flush=True)
     rows = []
     for c in cases:
         t = times[id(c)]
         ratios = [u / f for u, f in zip(t["update_cpu"], t["floor_cpu"])]
         floor_med = statistics.median(t["floor_cpu"])
-        rows.append({"method": c["method"], "preset": args.preset, "precision": c["precision"], "resolved": c["resolved"],
+        rows.append({"code": c["code"], "tree": c["tree"], "method": c["method"], "preset": args.preset,
+                     "precision": c["precision"], "resolved": c["resolved"],
                      "gflop": c["flops"] / 1e9, "replayed_gflop": c["replayed_flops"] / 1e9,
                      "flops_by_operator_gflop": {k: v / 1e9 for k, v in c["flops_by_operator"].items()},
                      "rate_gflop_per_s_median": c["flops"] / 1e9 / floor_med,
@@ -256,8 +311,9 @@ def main(argv: list[str] | None = None) -> int:
                      "floor_wall_s": summary(t["floor_wall"]), "update_wall_s": summary(t["update_wall"]),
                      "ratio_median": statistics.median(ratios), "ratio_min": min(ratios),
                      "ratio_of_minima": min(t["update_cpu"]) / min(t["floor_cpu"]),
-                     "aten_calls": c["aten_calls"], "heavy_calls": c["heavy_calls"], "top_operators": c["top_operators"],
-                     "floor_by_operator": c["replay"].by_operator(), "shapes": c["replay"].shapes()})
+                     "updates_per_measurement": c["period"], "aten_calls": c["aten_calls"], "heavy_calls": c["heavy_calls"],
+                     "profiler_events": c["profiler_events"], "top_operators": c["top_operators"],
+                     "floor_by_operator": c["replay"].by_operator(c["period"]), "shapes": c["replay"].shapes(per=c["period"])})
     meta["load_average_at_end"] = os.getloadavg()
     meta["uptime_at_end"] = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     out = Path(args.out or ROOT / f"results/bench/floor_{args.preset}.json")
@@ -269,14 +325,16 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def table(rows: list[dict]) -> str:
-    """The results as a markdown table (CPU seconds at one thread; min / median)."""
-    lines = ["| method | precision | GFLOP | rate GFLOP/s | floor s | update s | ratio | aten calls |",
-             "|---|---|---|---|---|---|---|---|"]
+    """The results as a markdown table: CPU seconds per update at one thread, min / median; the
+    ratio per repetition, best / median; aten calls as dispatched (after autograd, composite
+    operators decomposed); profiler events (every recorded operator, autograd node and section)."""
+    lines = ["| code | method | precision | GFLOP | rate GFLOP/s | floor s | update s | ratio | aten calls | profiler events |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f, u = r["floor_cpu_s"], r["update_cpu_s"]
-        lines.append(f"| {r['method']} | {r['precision']} ({r['resolved']}) | {r['gflop']:.2f} | {r['rate_gflop_per_s_median']:.0f} "
+        lines.append(f"| {r['code'] or 'this'} | {r['method']} | {r['precision']} ({r['resolved']}) | {r['gflop']:.2f} | {r['rate_gflop_per_s_median']:.0f} "
                      f"| {f['min']:.3f} / {f['median']:.3f} | {u['min']:.3f} / {u['median']:.3f} "
-                     f"| {r['ratio_min']:.2f} / {r['ratio_median']:.2f} | {r['aten_calls']:,} |")
+                     f"| {r['ratio_min']:.2f} / {r['ratio_median']:.2f} | {r['aten_calls']:,.0f} | {r['profiler_events']:,.0f} |")
     return "\n".join(lines)
 
 

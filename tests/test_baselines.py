@@ -35,7 +35,7 @@ def test_dreamerv2_trains_on_the_fixed_pose_it_was_given(dreamer_run: Path):
     for r in evals:  # the camera never moves from the given pose
         assert [float(r[f"camera_{a}"]) for a in ("d", "az", "el")] == pytest.approx(POSE)
     train = rows(dreamer_run / "train.csv")
-    assert int(train[-1]["updates"]) > 0 and float(train[-1]["model_loss"]) > 0 and train[-1]["sensor_alpha"] == ""
+    assert int(train[-1]["updates"]) > 0 and float(train[-1]["model_loss"]) > 0 and "sensor_alpha" not in train[-1]  # no sensory policy, no sensory columns
 
 
 def test_dreamerv2_resumes_after_kill(dreamer_run: Path, tmp_path: Path):
@@ -53,7 +53,7 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
     assert int(rows(run / "train.csv")[-1]["updates"]) > 0
     if method.startswith("sugarl"):  # an agent's declared metrics reach train.csv
         last = rows(run / "train.csv")[-1]
-        assert float(last["inverse_loss"]) > 0 and float(last["motor_action_var"]) > 0 and last["alpha"] == ""
+        assert float(last["inverse_loss"]) > 0 and float(last["motor_action_var"]) > 0 and "alpha" not in last  # SAC's columns are DrQ's, not DrQ-v2's
     if method in ("drqv2", "sugarl", "sugarl_camera"):  # DDPG: a scheduled std, no temperature
         assert 0 < float(rows(run / "train.csv")[-1]["explore_std"]) < 1
     if METHODS[method].env_variant == "fovea":
@@ -136,6 +136,35 @@ def test_train_csv_widens_for_newly_declared_metrics_and_refuses_undeclared_ones
     trainer.train_columns = ["step"]
     with pytest.raises(RuntimeError, match=r"\['foo'\].*metrics"):
         trainer._check_metrics(Loud(), {"foo": 1.0}, {})
+
+
+OLD_TRAIN_HEADER = ("step,episode,return,length,camera_d,camera_az,camera_el,sensor_reward,r_amim,r_nfp,r_frm,r_env,"
+                    "sensor_out_of_bounds,sensor_alpha,sensor_critic_loss,sensor_actor_loss,sensor_entropy,model_loss,kl,"
+                    "obs_loss,reward_loss,prior_entropy,post_entropy,model_grad_norm,actor_loss,critic_loss,imag_return,"
+                    "alpha,entropy,sugarl_reward,updates,steps_per_s,wall_s,alpha_loss,batch_reward")
+"""train.csv's header as a DrQ run wrote it while the trainer named every method's metrics."""
+
+
+def test_an_old_runs_wider_train_header_is_kept_on_resume(tmp_path: Path):
+    """A run started while train.csv held every method's columns resumes under its own header: its
+    rows are left byte for byte, the new row fills the columns the agent still reports."""
+    from baselines.drq import DrqAgent
+    from harness.rundir import CsvLog
+    from harness.trainer import TRAIN_COLUMNS
+
+    path = tmp_path / "train.csv"
+    old_row = "1000,1,12.5,500,3,90,-45," + "," * 22 + "0.5,1.2,2.3,1000,55.1,18.2,0.01,0.4"
+    path.write_text(OLD_TRAIN_HEADER + "\n" + old_row + "\n")
+    columns = TRAIN_COLUMNS + list(DrqAgent.metrics)
+    assert "sensor_alpha" not in columns and set(columns) <= set(OLD_TRAIN_HEADER.split(","))
+    log = CsvLog(path, columns)
+    assert log.columns == OLD_TRAIN_HEADER.split(",")
+    log.write({"step": 2000, "return": 20.0, "critic_loss": 0.75})
+    log.close()
+    lines = path.read_text().splitlines()
+    assert lines[:2] == [OLD_TRAIN_HEADER, old_row]
+    row = dict(zip(OLD_TRAIN_HEADER.split(","), lines[2].split(",")))
+    assert (row["step"], row["return"], row["critic_loss"], row["sensor_alpha"]) == ("2000", "20", "0.75", "")
 
 
 def test_a_run_that_failed_at_start_can_be_retried_with_the_corrected_command(tmp_path: Path, capsys):

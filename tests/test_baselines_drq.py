@@ -31,7 +31,7 @@ def drq_run(tmp_path_factory) -> Path:
 def test_drq_smoke_run_and_resume_after_kill(drq_run: Path, tmp_path: Path):
     assert [int(r["step"]) for r in rows(drq_run / "eval.csv")] == [0, 1000, 2000]
     last = rows(drq_run / "train.csv")[-1]
-    assert int(last["updates"]) > 0 and float(last["alpha"]) > 0 and last["model_loss"] == ""
+    assert int(last["updates"]) > 0 and float(last["alpha"]) > 0 and "model_loss" not in last  # agents own their columns
     check_kill_and_resume(DRQ, tmp_path / "run", drq_run, "1,000")
 
 

@@ -25,7 +25,7 @@ def test_drqv2_smoke_run_and_resume_after_kill(tmp_path: Path):
     run_train(*DRQV2, "--run-dir", str(reference))
     assert [int(r["step"]) for r in rows(reference / "eval.csv")] == [0, 1000, 2000]
     last = rows(reference / "train.csv")[-1]
-    assert int(last["updates"]) > 0 and float(last["critic_loss"]) > 0 and last["alpha"] == ""
+    assert int(last["updates"]) > 0 and float(last["critic_loss"]) > 0 and "alpha" not in last  # DDPG: no temperature
     # smoke's schedule 1.0 -> 0.1 over 600 agent steps: episode 2's updates run from agent step 500 to 1000
     assert 0.1 < float(last["explore_std"]) < linear_std((1.0, 0.1, 600.0), 500)
     check_kill_and_resume(DRQV2, tmp_path / "run", reference, "1,000")

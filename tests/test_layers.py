@@ -50,9 +50,14 @@ def _machine(env: dict) -> str:
 
 
 def assert_rows_match_another_machine(here: list[dict], there: list[dict], what: str) -> None:
-    """Same columns and bookkeeping exactly; every number within CROSS_MACHINE_RTOL of the fixture's."""
+    """The same columns (but those no fixture row filled: other methods' metrics, which the trainer
+    named before agents owned their columns) and bookkeeping exactly; every number within
+    CROSS_MACHINE_RTOL of the fixture's."""
     where = f"{what}: computed here ({_machine(environment_info_here())}) against the fixture ({_machine(FIXTURE_MACHINE)})"
-    assert [list(r) for r in here] == [list(r) for r in there], f"{where}: columns differ"
+    unfilled = {k for k in (there[0] if there else {}) if not any(r[k] for r in there)}
+    for mine, theirs in zip(here, there):
+        assert set(mine) <= set(theirs) and set(theirs) - set(mine) <= unfilled, (
+            f"{where}: columns differ: {sorted(set(mine) ^ set(theirs))}")
     for mine, theirs in zip(here, there, strict=True):
         for key, value in mine.items():
             if key in EXACT_ANYWHERE or not theirs[key] or not value:
@@ -92,6 +97,9 @@ def test_a_run_from_before_the_move_resumes_exactly(tmp_path: Path):
         assert_rows_match_another_machine(rows(fresh / name), rows(PREMOVE / name), name)
     run_train(*ARGS, *PAPER_LITERAL, "total_env_steps=500", "--run-dir", str(fresh))
     for name in ("train.csv", "eval.csv"):
-        assert rows(old / name)[-1] == rows(fresh / name)[-1], name
+        kept, new = rows(old / name)[-1], rows(fresh / name)[-1]
+        # The old run keeps the columns it started with (other methods' metrics, empty); every value the same.
+        assert {k: v for k, v in kept.items() if k in new} == new, name
+        assert set(new) <= set(kept) and not any(kept[k] for k in set(kept) - set(new)), name
     assert [int(r["step"]) for r in rows(old / "eval.csv")] == [0, 250, 500]
     assert [int(r["step"]) for r in rows(fresh / "eval.csv")] == [0, 250, 500]

@@ -111,7 +111,9 @@ def _q(net, obs, action):
 
 
 def test_tanh_gaussian_log_prob_matches_torch_distributions():
-    sac = _sac()
+    # The usual bounds [-5, 2] (std near e^-1.5 at init): torch's float64 TanhTransform inverts tanh
+    # accurately only for such |pre|; the release's [-2, 5] saturates tanh (next test).
+    sac = _sac(log_std_min=-5.0, log_std_max=2.0)
     obs = torch.rand(200, 3)
     torch.manual_seed(5)
     action, logp = sac.actor.sample(obs)
@@ -125,6 +127,26 @@ def test_tanh_gaussian_log_prob_matches_torch_distributions():
     torch.testing.assert_close(logp.double(), dist.log_prob(torch.tanh(pre)), rtol=1e-4, atol=1e-4)
     # The tanh Jacobian raises the density of the squashed variable: logp >= Gaussian logp.
     assert torch.all(logp.double() >= Normal(mu.double(), log_std.exp().double()).log_prob(pre).sum(-1) - 1e-5)
+
+
+def test_tanh_gaussian_log_prob_at_the_release_bounds_by_hand():
+    """The default sensory bounds [-2, 5] (std about 4.5 at init): the density of tanh(pre), from pre,
+    is the Gaussian's minus log(1 - tanh(pre)^2) = -2 log cosh(pre), written with cosh's own identity
+    log cosh x = |x| + log(1 + e^(-2|x|)) - log 2 (tanh itself rounds to 1 for the saturated samples)."""
+    sac = _sac()
+    assert (sac.cfg.log_std_min, sac.cfg.log_std_max) == (-2.0, 5.0)
+    obs = torch.rand(200, 3)
+    torch.manual_seed(5)
+    _, logp = sac.actor.sample(obs)
+    torch.manual_seed(5)
+    eps = torch.randn(200, 3)
+    mu, log_std = sac.actor(obs)
+    assert log_std.exp().mean() > 2.0  # the release's wide initial exploration
+    pre = (mu + log_std.exp() * eps).double()
+    gauss = Normal(mu.double(), log_std.exp().double()).log_prob(pre).sum(-1)
+    log_cosh = pre.abs() + torch.log1p(torch.exp(-2 * pre.abs())) - math.log(2)
+    expected = gauss + (2 * log_cosh).sum(-1)
+    torch.testing.assert_close(logp.double(), expected, rtol=1e-4, atol=1e-3)
 
 
 def test_critic_loss_is_mse_to_soft_min_twin_target():

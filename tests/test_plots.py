@@ -66,12 +66,16 @@ def test_collect_train_source_keeps_its_columns(tmp_path):
 
 
 def test_kept_columns_are_the_trainers():
-    """VALUE_COLUMNS must stay a subset of harness.trainer's CSV columns (read without importing torch)."""
-    tree = ast.parse((ROOT / "harness" / "trainer.py").read_text())
-    found = {t.id: ast.literal_eval(node.value) for node in tree.body if isinstance(node, ast.Assign)
-             for t in node.targets if isinstance(t, ast.Name) and t.id in ("TRAIN_COLUMNS", "EVAL_COLUMNS")}
+    """VALUE_COLUMNS must stay a subset of the CSV columns of harness.trainer and of the MOSER agent's
+    declared metrics, which the train source reads (read without importing torch)."""
+    found = {}
+    for path in (ROOT / "harness" / "trainer.py", ROOT / "moser" / "agent.py"):
+        tree = ast.parse(path.read_text())
+        found.update({t.id: ast.literal_eval(node.value) for node in tree.body if isinstance(node, ast.Assign)
+                      for t in node.targets if isinstance(t, ast.Name) and t.id in
+                      ("TRAIN_COLUMNS", "EVAL_COLUMNS", "MODEL_METRICS", "SENSORY_METRICS")})
     assert set(VALUE_COLUMNS["eval"]) <= set(found["EVAL_COLUMNS"])
-    assert set(VALUE_COLUMNS["train"]) <= set(found["TRAIN_COLUMNS"])
+    assert set(VALUE_COLUMNS["train"]) <= set(found["TRAIN_COLUMNS"]) | set(found["SENSORY_METRICS"])
 
 
 @pytest.mark.parametrize("text, words", [
@@ -96,13 +100,18 @@ def test_malformed_run_csv_names_the_file(tmp_path, text, words, capsys):
 
 
 # ----- every experiment drawn, without torch ----------------------------------------------------
-def test_every_experiment_has_a_drawer():
-    """Every experiment of trainer runs is drawn from its CSV; one with its own jobs (Fig. 1) by its
-    own command, which `reproduce plot` names."""
-    own = {name for name, e in EXPERIMENTS.items() if e.kind == "jobs"}
+def test_every_experiment_has_a_drawer(tmp_path):
+    """Every experiment of trainer runs is drawn from its CSV by its drawer; one with hooks of its own
+    (Fig. 1) by its hooks, from its own CSV."""
+    from reproduce.hooks import Request, hooks_of
+    from reproduce.results.collect import MissingResultsError
+
+    own = {name for name, e in EXPERIMENTS.items() if e.hooks}
     assert own == {"fig1"} and set(plots.drawers()) == set(EXPERIMENTS) - own
-    with pytest.raises(PlotError, match="drawn by its own command: `reproduce fig1`"):
+    with pytest.raises(PlotError, match="no figure or table is drawn for experiment 'fig1'"):
         plots.draw("fig1", pd.DataFrame())
+    with pytest.raises(MissingResultsError, match="`reproduce fig1` creates it"):
+        hooks_of("fig1").draw("fig1", Request(results=str(tmp_path)))
 
 
 def test_plot_every_experiment_from_csv_alone(tmp_path):
@@ -274,7 +283,7 @@ def test_curve_is_dashed_where_only_some_seeds_have_values():
 # ----- errors -----------------------------------------------------------------------------------
 def test_clear_errors(tmp_path, capsys):
     assert plot_command(["fig99"]) == 2
-    assert "valid: fig3, fig4" in capsys.readouterr().err
+    assert "valid: fig1, fig3, fig4" in capsys.readouterr().err
     assert plot_command(["fig3", "--from", str(tmp_path / "nope.csv")]) == 2
     err = capsys.readouterr().err
     assert "nope.csv does not exist" in err and "`reproduce fig3`" in err

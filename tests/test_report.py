@@ -22,15 +22,9 @@ VIEWMAPS = [f"viewmap_{VIEWMAP_RUN}_{grid}" for grid in ("d_el", "az_el")]
 
 @pytest.fixture(scope="module")
 def page(tmp_path_factory):
-    """The report of every fixture experiment, with a stand-in fig1.png from `reproduce fig1`."""
+    """The report of every fixture experiment (Fig. 1's from fixtures/results/fig1.csv, through its hooks)."""
     out = tmp_path_factory.mktemp("report") / "figures" / "report.html"
     out.parent.mkdir()
-    from reproduce.figures.common import plt
-
-    fig, ax = plt.subplots(figsize=(3, 2))
-    ax.plot([0, 1], [0, 1])
-    fig.savefig(out.parent / "fig1.png")
-    plt.close(fig)
     path, statuses = report.build(RESULTS, out, Options(reps=50, quiet=True))
     return path, statuses
 
@@ -43,8 +37,8 @@ def test_every_experiment_is_in_the_report(page):
     assert 'id="claims" data-status="ok"' in text and "Verdict rule." in text and "not enough evidence" in text
     for name in FIGURES + ["fig1"] + VIEWMAPS:
         assert f'src="{name}.png"' in text, name
-    drawn = [name for name, e in EXPERIMENTS.items() if e.kind == "runs"]  # fig1 is its own pipeline's picture
-    assert text.count('<h3 data-profile="smoke">profile smoke</h3>') == len(drawn)  # the fixtures' one profile
+    # Every experiment, Fig. 1 included, drawn by its hooks from the fixtures' one profile.
+    assert text.count('<h3 data-profile="smoke">profile smoke</h3>') == len(EXPERIMENTS)
     assert "537 ± 64" in text and "| " not in text  # Table 1 as an HTML table, the paper's numbers beside
     assert "performance range under different runs" in text  # the paper's caption beside ours
 
@@ -121,3 +115,15 @@ def test_viewmaps_are_shown_and_never_overwritten(tmp_path):
     shutil.rmtree(results / "viewmap")
     _, statuses = report.build(results, out, Options(reps=10, quiet=True))
     assert statuses["viewmap"] == "missing" and "not run yet: <code>reproduce viewmap RUN_DIR</code>" in out.read_text()
+
+
+def test_markdown_of_the_tables_is_rendered_not_shown():
+    """The claims table's Markdown (a heading, paragraphs, bold verdicts, code) reaches the page as HTML."""
+    from reproduce.commands.report import md_table_html
+
+    page = md_table_html("# The claims, from `results/evidence`\n\nVerdict rule. Welch's\nt interval.\n\n"
+                         "| claim | verdict |\n|---|---|\n| a < b | **not run** |")
+    assert page.startswith("<h3>The claims, from <code>results/evidence</code></h3>")
+    assert "<p>Verdict rule. Welch's t interval.</p>" in page.replace("&#x27;", "'")
+    assert "<td>a &lt; b</td><td><b>not run</b></td>" in page
+    assert "**" not in page and "`" not in page and "#" not in page.replace("&#x27;", "")

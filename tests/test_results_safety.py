@@ -1,4 +1,4 @@
-"""Results only grow (design decision 16): collection never writes fewer runs than the file it
+"""Results only grow (docs/experiments.md, "Results"): collection never writes fewer runs than the file it
 replaces unless asked, refuses when it finds nothing, and writes files others can read."""
 from __future__ import annotations
 
@@ -56,3 +56,20 @@ def test_results_are_readable_by_others(tmp_path):
     finally:
         os.umask(old)
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def test_progress_off_a_terminal_is_one_line_per_finished_run(tmp_path, capsys):
+    """A sweep's output in a log file (not a terminal, as under pytest) gets no redrawn bar, only a
+    line when a run finishes."""
+    from reproduce.sweep.jobs import Progress, train_job
+
+    jobs = [train_job(run, str(tmp_path)) for run in RUNS]
+    bar = Progress(jobs)
+    Path(jobs[1].run_dir).mkdir(parents=True)
+    (Path(jobs[1].run_dir) / "DONE").write_text("1200\n")
+    bar.update(force=True)
+    bar.update(force=True)  # no second line for the same run
+    bar.close()
+    err = capsys.readouterr().err
+    assert err.count("[sweep] finished") == 1 and f"{jobs[1].run_dir} (1/2 runs done)" in err
+    assert "env steps" not in err and "\r" not in err

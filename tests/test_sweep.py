@@ -319,8 +319,8 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
 
     import pandas as pd
 
+    from reproduce.hooks import TRAINER_RUNS, Request
     from reproduce.registry import RunSpec
-    from reproduce.commands.experiment import collect_results
 
     runs = [RunSpec("moser", "walker_walk", 0, "smoke"), RunSpec("moser", "walker_walk", 1, "smoke")]
     for run, marker in zip(runs, ("DONE", "FAILED")):
@@ -328,8 +328,9 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
         d.mkdir(parents=True)
         (d / "eval.csv").write_text("step,return\n0,1\n1000,2\n" + ("2000,3\n" if marker == "DONE" else ""))
         (d / marker).write_text("x\n")
-    args = argparse.Namespace(runs=str(tmp_path / "runs"), results=str(tmp_path / "results"), figures=str(tmp_path / "fig"))
-    collect_results("fig3", runs, args)
+    req = Request.from_args(argparse.Namespace(runs=str(tmp_path / "runs"), results=str(tmp_path / "results"),
+                                               figures=str(tmp_path / "fig")))
+    TRAINER_RUNS.collect("fig3", req, runs)
     tidy = pd.read_csv(tmp_path / "results" / "fig3.csv")
     assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 2000), (1, 1000)]
     out = capsys.readouterr().out
@@ -339,7 +340,7 @@ def test_a_failed_run_keeps_its_rows_in_the_results(tmp_path: Path, capsys):
     d0, d1 = (Path(r.run_dir(str(tmp_path / "runs"))) for r in runs)
     (d1 / "eval.csv").write_bytes(b"step,return\n0,1\n1000,not-a-number\n")
     (d0 / "eval.csv").write_text("step,return\n0,1\n1000,2\n2000,3\n3000,4\n")
-    collect_results("fig3", runs, args)
+    TRAINER_RUNS.collect("fig3", req, runs)
     tidy = pd.read_csv(tmp_path / "results" / "fig3.csv")
     assert sorted(tidy.groupby("seed")["step"].max().items()) == [(0, 3000), (1, 1000)]
     assert tidy[tidy["seed"] == 1]["return"].tolist() == [1.0, 2.0]  # the rows it had, not the corrupt ones

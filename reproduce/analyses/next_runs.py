@@ -65,10 +65,9 @@ def run_specs(profile: str, seeds: int) -> dict[Key, object]:
     from reproduce.experiments import EXPERIMENTS, plan
 
     out = {}
-    for name, exp in EXPERIMENTS.items():
-        if exp.kind == "runs":
-            for r in plan(name, profile, seeds):
-                out.setdefault((r.method, r.variant, r.task, r.seed), r)
+    for name in EXPERIMENTS:
+        for r in plan(name, profile, seeds):  # an experiment without cells (Fig. 1) plans no trainer run
+            out.setdefault((r.method, r.variant, r.task, r.seed), r)
     return out
 
 

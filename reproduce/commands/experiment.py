@@ -24,11 +24,13 @@ import json
 import os
 import sys
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan, reused_variants
-from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS, load
-from reproduce.sweep.jobs import Job, SweepReport, fig1_jobs, run_local, run_state, train_job, trained_env_steps
+from reproduce.hooks import Request, collect_and_draw, hooks_of
+from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS
+from reproduce.sweep.jobs import Job, SweepReport, run_local, run_state, train_job, trained_env_steps
 from reproduce.sweep.projection import format_plan
 
 SWEEP_FLAGS = ("--backend", "--workers", "--threads-per-worker", "--dry-run", "--partition", "--time", "--gpus",
@@ -76,7 +78,8 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
                    "results/<experiment>.csv held but --runs no longer has (default: they are kept)")
     p.add_argument("--figures", default="paper_figures", help="folder of the figures and tables drawn at the end "
                    "(default paper_figures)")
-    p.add_argument("--bench", default="results/bench", help="benchmark JSONs the dry run projects hours from")
+    p.add_argument("--bench", default=DEFAULT_BENCH, help="benchmark JSONs the dry run projects hours from "
+                   "(default results/bench: where it is missing, as outside the repository, hours are '-')")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     s = p.add_argument_group("slurm")
     s.add_argument("--partition", default=None)
@@ -91,6 +94,21 @@ def sweep_options(p: argparse.ArgumentParser) -> None:
                         "local: the same as --workers N); default 1")
     s.add_argument("--max-requeues", type=at_least(0), default=10, help="time-outs a run may be requeued after (default 10)")
     s.add_argument("--poll-s", type=at_least(0.01, float), default=10.0, help="seconds between looks at the queue (default 10)")
+
+
+DEFAULT_BENCH = "results/bench"
+
+
+def read_only_paths(args) -> str | None:
+    """Why a read-only command's paths are not what it expects (None when they are): a --bench folder
+    that does not exist would drop every measurement from the projection without a word. A missing
+    --runs is normal before the first run, so it is a note on stderr, not an error."""
+    bench = getattr(args, "bench", None)
+    if bench not in (None, DEFAULT_BENCH) and not Path(bench).is_dir():
+        return f"--bench {bench} is not a folder; give the folder of benchmark JSONs (default results/bench)"
+    if not Path(args.runs).exists():
+        print(f"[note] --runs {args.runs} does not exist yet: no run of this plan has started there", file=sys.stderr)
+    return None
 
 
 def refuse(prog: str, err: Exception) -> int:
@@ -123,52 +141,21 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
                      progress=not args.no_progress)
 
 
-def collect_results(experiment: str, runs, args) -> None:
-    """results/<experiment>.csv from every run that has logged an evaluation, finished, unfinished or
-    failed (results never shrink because a run failed: its rows stay, and it is named), then its
-    figures and tables (reproduce.figures.draw)."""
-    from harness.rundir import RunDir
-    from reproduce.figures.common import PlotError
-    from reproduce.figures.draw import draw_by_profile, load_frame
-    from reproduce.results.collect import ResultsError, collect
-
-    done = [r for r in runs if RunDir(r.run_dir(args.runs)).is_done()]
-    taken = [r for r in runs if (RunDir(r.run_dir(args.runs)) / RunDir.EVAL).exists()]
-    if not taken:
-        kept = Path(args.results) / f"{experiment}.csv"
-        raise ResultsError(f"none of the {len(runs)} runs of {experiment} has logged an evaluation under {args.runs}/ (e.g. "
-                           f"{runs[0].run_dir(args.runs) if runs else args.runs}); nothing written"
-                           f"{f', {kept} is kept' if kept.exists() else ''}. Check --runs and --profile")
-    path = collect(experiment, taken, root=args.runs, out=args.results, replace=getattr(args, "replace", False))
-    print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
-    failed = [r.run_dir(args.runs) for r in taken if r not in done and RunDir(r.run_dir(args.runs)).failure() is not None]
-    partial = [r.run_dir(args.runs) for r in taken if r not in done and r.run_dir(args.runs) not in failed]
-    if partial:  # their last evaluation is where they stand, not the budget's final return
-        print(f"[sweep] unfinished, collected up to their last evaluation: {', '.join(map(str, partial))}")
-    if failed:
-        print(f"[sweep] failed, their rows kept up to their last evaluation: {', '.join(map(str, failed))}")
-    if taken:
-        try:
-            for figures in draw_by_profile(experiment, load_frame(experiment, path), args.figures).values():
-                print("\n".join(f"wrote {figure}" for figure in figures))
-        except (ResultsError, PlotError) as err:  # the CSV is written; only its figure could not be drawn
-            print(f"reproduce plot: error: {err}", file=sys.stderr)
-
-
-def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) -> int:
-    """Dry-run or run the RunSpecs, then collect what every run of `collect` (default: these runs, as
-    results/<experiment>.csv) has logged; exit code 0 when every run finished."""
-    from harness.config import ConfigError
-
-    try:
-        jobs = [train_job(r, args.runs) for r in runs]
-    except ConfigError as err:
-        return refuse(f"reproduce {experiment}", err)
-    title = f"{experiment}, profile {args.profile}, {len({r.seed for r in runs})} seed(s)"
+def sweep(experiment: str, jobs: list[Job], args, collect: tuple[str, ...] | None = None) -> int:
+    """Dry-run or run the jobs, then collect and draw each experiment of `collect` (default: this
+    one) through its hooks (reproduce/hooks.py); exit code 0 when every job finished."""
+    seeds = {dict(j.kwargs)["seed"] for j in jobs if "seed" in dict(j.kwargs)}
+    title = f"{experiment}, profile {args.profile}, {len(seeds)} seed(s)"
+    collect = collect or (experiment,)
+    req = Request.from_args(args)
     if args.collect_only:
-        collect_results(*(collect or (experiment, runs)), args)
+        for name in collect:
+            collect_and_draw(name, req)
         return 0
     if args.dry_run:
+        problem = read_only_paths(args)
+        if problem:
+            return refuse(f"reproduce {experiment}", problem)
         backend = (f"local, {max(args.workers, args.runs_per_job)} worker(s) x {torch_threads(args)} torch thread(s)" if args.backend == "local" else
                    f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.time} min per job, {args.runs_per_job} run(s) per job, "
                    f"folder {args.runs}/slurm/{experiment}")
@@ -196,7 +183,8 @@ def sweep(experiment: str, runs, args, collect: tuple[str, list] | None = None) 
         print(f"reproduce {experiment}: interrupted; the same command again resumes every run", file=sys.stderr)
         return 130
     print(report.summary())
-    collect_results(*(collect or (experiment, runs)), args)
+    for name in collect:
+        collect_and_draw(name, req)
     return 0 if report.ok else 1
 
 
@@ -208,32 +196,16 @@ def main(argv: list[str] | None = None) -> int:
     if name not in EXPERIMENTS:
         return refuse("reproduce", ExperimentError(f"unknown experiment {name!r}; valid: {', '.join(EXPERIMENTS)}"))
     exp = EXPERIMENTS[name]
-    if exp.kind == "jobs":  # reached only for a registered one without a command of its own
-        return refuse(prog, ExperimentError(f"{name} runs its own jobs ({exp.jobs}); register a command for it "
-                                            "(reproduce.cli.register_command)"))
     p = argparse.ArgumentParser(prog=prog, description=f"{exp.figure}: {exp.description}.\n\n{__doc__}",
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     selection_options(p)
     sweep_options(p)
     args = p.parse_args(argv[1:])
     try:
-        runs = plan(name, args.profile, args.seeds, args.tasks, args.methods, here=args.backend == "local")
-        _check_selection(name, runs, args.tasks, args.methods)
-    except ExperimentError as err:
+        jobs = hooks_of(name).jobs(name, Request.from_args(args))
+    except ValueError as err:  # ExperimentError, ConfigError, a hook's own refusal
         return refuse(prog, err)
-    return sweep(name, runs, args)
-
-
-def _check_selection(name: str, runs, tasks, methods) -> None:
-    """A --tasks/--methods name that is registered but not part of the experiment is an error too."""
-    full = plan(name, "smoke", 1)
-    for what, chosen, key in (("method", methods, "method"), ("task", tasks, "task")):
-        have = list(dict.fromkeys(getattr(r, key) for r in full))
-        bad = [c for c in chosen or () if c not in have]
-        if bad:
-            raise ExperimentError(f"{what} {', '.join(map(repr, bad))} is not part of {name}; its {what}s: {', '.join(have)}")
-    if not runs:
-        raise ExperimentError(f"--tasks/--methods leave no runs of {name}")
+    return sweep(name, jobs, args)
 
 
 def ablation_main(argv: list[str] | None = None) -> int:
@@ -252,10 +224,11 @@ def ablation_main(argv: list[str] | None = None) -> int:
     try:
         runs = [r for r in plan("fig5a", args.profile, args.seeds, args.tasks, here=args.backend == "local")
                 if r.variant in ("", f"-{args.remove}")]
-    except ExperimentError as err:
+        jobs = [train_job(r, args.runs) for r in runs]
+    except ValueError as err:  # ExperimentError, ConfigError
         return refuse("reproduce ablation", err)
     # Table 2 gathers every ablation run so far, not only this one's.
-    return sweep(f"ablation-{args.remove}", runs, args, collect=("table2", plan("table2", args.profile, args.seeds, args.tasks)))
+    return sweep(f"ablation-{args.remove}", jobs, args, collect=("table2",))
 
 
 def fig1_main(argv: list[str] | None = None) -> int:
@@ -277,7 +250,8 @@ def fig1_main(argv: list[str] | None = None) -> int:
     args, rest = p.parse_known_args(argv)
     try:
         seeds = args.seeds if args.seeds is not None else fig1.get_profile(args.profile).seeds
-        jobs = fig1_jobs(args.profile, seeds, args.viewpoints.split(",") if args.viewpoints else None, args.out)
+        jobs = hooks_of("fig1").jobs("fig1", Request(args.profile, seeds, results=args.out),
+                                     args.viewpoints.split(",") if args.viewpoints else None)
     except ValueError as err:
         return refuse("reproduce fig1", err)
     if args.dry_run:
@@ -316,25 +290,20 @@ def status_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="results", help="experiments with their own jobs (fig1): their results folder "
                    "(default results)")
     args = p.parse_args(argv)
+    read_only_paths(args)
     try:
         if args.experiment is None:
             jobs, title = _scan(args.runs), f"every run under {args.runs}/"
-        elif args.experiment in EXPERIMENTS and EXPERIMENTS[args.experiment].kind == "jobs":
-            try:  # its own units of work (Fig. 1: teacher, then a run per viewpoint and seed)
-                jobs = load(EXPERIMENTS[args.experiment].jobs)(args.profile, args.seeds, None, args.out)
-            except ValueError as err:
-                raise ExperimentError(str(err)) from None
-            title = f"{args.experiment}, profile {args.profile}"
-        else:
-            name = args.experiment
-            part = name.removeprefix("ablation-") if name.startswith("ablation-") else None
-            if part is not None and part not in ABLATIONS:
+        elif args.experiment.startswith("ablation-"):
+            part = args.experiment.removeprefix("ablation-")
+            if part not in ABLATIONS:
                 raise ExperimentError(f"unknown part {part!r}; valid: {', '.join(ABLATIONS)}")
-            runs = plan("fig5a" if part else name, args.profile, args.seeds, args.tasks, args.methods)
-            if part:
-                runs = [r for r in runs if r.variant in ("", f"-{part}")]
-            jobs, title = [train_job(r, args.runs) for r in runs], f"{name}, profile {args.profile}"
-    except ExperimentError as err:
+            runs = [r for r in plan("fig5a", args.profile, args.seeds, args.tasks, args.methods) if r.variant in ("", f"-{part}")]
+            jobs, title = [train_job(r, args.runs) for r in runs], f"{args.experiment}, profile {args.profile}"
+        else:  # each experiment's own units of work, from its hooks (Fig. 1: teacher, then a run per viewpoint and seed)
+            req = replace(Request.from_args(args), results=args.out)
+            jobs, title = hooks_of(args.experiment).jobs(args.experiment, req), f"{args.experiment}, profile {args.profile}"
+    except ValueError as err:  # ExperimentError, a hook's own refusal
         return refuse("reproduce status", err)
     states = [run_state(j) for j in jobs]
     counts = defaultdict(int)

@@ -5,6 +5,7 @@ import argparse
 
 from harness.envs.tasks import format_task_table
 from reproduce.experiments import EXPERIMENTS
+from reproduce.hooks import hooks_of
 from reproduce.registry import ABLATIONS, METHODS, PROFILES, SENSOR_FREQUENCIES, load
 
 
@@ -23,7 +24,8 @@ def format_registry() -> str:
         lines.append(f"  {name:<10} {text}")
     lines.append("experiments (reproduce <name> [--profile ...] [--dry-run]; reproduce status <name>):")
     for e in EXPERIMENTS.values():
-        own = f" (its own pipeline: reproduce {e.name})" if e.kind == "jobs" else ""
+        note = hooks_of(e.name).note
+        own = f" ({note})" if note else ""
         lines.append(f"  {e.name:<10} {e.figure:<22} {e.description}{own}")
     return "\n".join(lines)
 

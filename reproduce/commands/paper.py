@@ -6,36 +6,31 @@
 The experiments are reproduce.experiments.paper_experiments() (Fig. 1 to appendix E.4, not the
 harness's own). A run two experiments share (Table 1 reads Fig. 3 and Fig. 4; Fig. 5b's own k is
 Fig. 3's MOSER run) is trained and counted once, under the first experiment that plans it.
-Fig. 1's MINE jobs go through the same sweep, and its own pipeline collects and draws them.
+Every experiment goes through its hooks (reproduce/hooks.py): Fig. 1's MINE jobs join the same
+sweep, and its own hooks collect and draw them.
 """
 from __future__ import annotations
 
 import argparse
 import sys
 
-from reproduce.commands.experiment import collect_results, refuse, run_jobs, selection_options, sweep_options, torch_threads
-from reproduce.experiments import EXPERIMENTS, SEEDS, ExperimentError, paper_experiments, plan
-from reproduce.registry import load
-from reproduce.sweep.jobs import Job, run_state, train_job
+from reproduce.commands.experiment import read_only_paths, refuse, run_jobs, selection_options, sweep_options, torch_threads
+from reproduce.experiments import SEEDS, paper_experiments
+from reproduce.hooks import Request, collect_and_draw, hooks_of
+from reproduce.sweep.jobs import Job, run_state
 from reproduce.sweep.projection import Cost, Measured, cost_header, cost_notes, cost_row, format_plan, plan_cost
 
 
-def planned(profile: str, seeds: int | None, root: str, here: bool) -> tuple[dict[str, list], dict[str, list[Job]]]:
-    """(experiment -> its RunSpecs, experiment -> the jobs first planned by it), in paper order; seeds
-    None: each experiment's default (Fig. 1 has its own)."""
-    specs: dict[str, list] = {}
+def planned(req: Request) -> dict[str, list[Job]]:
+    """Experiment -> the jobs first planned by it (its hooks' jobs), in paper order; req.seeds None:
+    each experiment's default (Fig. 1 has its own)."""
     jobs: dict[str, list[Job]] = {}
     seen: set[str] = set()
     for name in paper_experiments():
-        exp = EXPERIMENTS[name]
-        if exp.kind == "jobs":
-            own = load(exp.jobs)(profile, seeds)
-        else:
-            specs[name] = plan(name, profile, seeds, here=here)
-            own = [train_job(r, root) for r in specs[name]]
+        own = hooks_of(name).jobs(name, req)
         jobs[name] = [j for j in own if j.run_dir not in seen]
         seen.update(j.run_dir for j in own)
-    return specs, jobs
+    return jobs
 
 
 def format_paper_plan(profile: str, seeds: int, jobs: dict[str, list[Job]], bench_dir: str, backend: str,
@@ -68,6 +63,16 @@ def format_paper_plan(profile: str, seeds: int, jobs: dict[str, list[Job]], benc
     return "\n".join(lines)
 
 
+def _collect_and_draw(name: str, req: Request) -> None:
+    """One experiment's results and figures; one with nothing logged yet is a line, not the end of the others."""
+    from reproduce.results.collect import ResultsError
+
+    try:
+        collect_and_draw(name, req)
+    except ResultsError as err:
+        print(f"[paper] {name}: {err}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """`reproduce paper [--profile P] [--dry-run] [sweep options]`."""
     p = argparse.ArgumentParser(prog="reproduce paper", description=__doc__,
@@ -78,18 +83,22 @@ def main(argv: list[str] | None = None) -> int:
     args.tasks = args.methods = None
     try:
         seeds = SEEDS[args.profile] if args.seeds is None else args.seeds
-        specs, jobs = planned(args.profile, args.seeds, args.runs, here=args.backend == "local")
-    except (ExperimentError, ValueError) as err:
+        req = Request.from_args(args)
+        jobs = planned(req)
+    except ValueError as err:  # ExperimentError, ConfigError, a hook's own refusal
         return refuse("reproduce paper", err)
     if args.dry_run:
+        problem = read_only_paths(args)
+        if problem:
+            return refuse("reproduce paper", problem)
         backend = (f"local, {max(args.workers, args.runs_per_job)} worker(s) x {torch_threads(args)} torch thread(s)"
                    if args.backend == "local" else f"slurm, {args.cpus} CPUs, {args.gpus} GPUs, {args.runs_per_job} run(s) per job")
         print(format_paper_plan(args.profile, seeds, jobs, args.bench, backend, args.runs_per_job))
         return 0
     every = [j for group in jobs.values() for j in group]
     if args.collect_only:  # every experiment's CSV and figures from what its runs have logged so far
-        for name, runs in specs.items():
-            collect_results(name, runs, args)
+        for name in jobs:
+            _collect_and_draw(name, req)
         return 0
     try:
         report = run_jobs(every, args, "paper")
@@ -99,13 +108,6 @@ def main(argv: list[str] | None = None) -> int:
         print("reproduce paper: interrupted; the same command again resumes every run", file=sys.stderr)
         return 130
     print(report.summary())
-    for name, runs in specs.items():
-        collect_results(name, runs, args)
     for name in jobs:
-        if name == "fig1":  # its own pipeline collects and draws its jobs, skipping every finished one
-            from reproduce.commands.experiment import fig1_main
-
-            fig1_main(["--profile", args.profile, "--out", args.results, *(["--seeds", str(args.seeds)] if args.seeds else [])])
-        elif name not in specs:
-            print(f"reproduce paper: {name} runs its own jobs; `reproduce {name} --profile {args.profile}` draws it")
+        _collect_and_draw(name, req)
     return 0 if report.ok else 1

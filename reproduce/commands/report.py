@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import argparse
 import html
+import re
 import os
 import sys
 from pathlib import Path
 
 from reproduce.experiments import EXPERIMENTS
 from reproduce.figures.common import PAPER_TABLES, Options, fmt, paper_numbers, task_title
-from reproduce.figures.draw import draw_by_profile, load_frame
+from reproduce.hooks import Request, hooks_of
 from reproduce.results.collect import MissingResultsError, ResultsError
 
 def paper_caption(name: str) -> str:
@@ -54,13 +55,24 @@ td, th { border: 1px solid #bbb; padding: 2px 6px; text-align: right; }
 </style>"""
 
 
+def inline_html(text: str) -> str:
+    """Escaped `text` with Markdown's inline **bold** and `code` as HTML (what the tables use)."""
+    out = html.escape(text)
+    out = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", out)
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
+
+
 def md_table_html(text: str) -> str:
-    """HTML of a caption + Markdown pipe table as written by figures.common.write_table."""
+    """HTML of Markdown as written by figures.common.write_table and `reproduce claims`: '# ' headings,
+    paragraphs and one pipe table, with inline bold and code."""
     parts, rows = [], [line for line in text.splitlines() if line.startswith("|")]
-    caption = " ".join(line for line in text.splitlines() if line and not line.startswith("|"))
-    if caption:
-        parts.append(f"<p>{html.escape(caption)}</p>")
-    cells = [[html.escape(c.strip()) for c in row.strip("|").split("|")] for row in rows if not row.startswith("|---")]
+    for block in re.split(r"\n\s*\n", "\n".join(line for line in text.splitlines() if not line.startswith("|"))):
+        block = " ".join(block.split())
+        if block.startswith("#"):
+            parts.append(f"<h3>{inline_html(block.lstrip('#').strip())}</h3>")
+        elif block:
+            parts.append(f"<p>{inline_html(block)}</p>")
+    cells = [[inline_html(c.strip()) for c in row.strip("|").split("|")] for row in rows if not row.startswith("|---")]
     if cells:
         head = "".join(f"<th>{c}</th>" for c in cells[0])
         body = "".join("<tr>" + "".join(f"<td>{c}</td>" for c in row) + "</tr>" for row in cells[1:])
@@ -101,10 +113,10 @@ def _ours(paths: list[Path], page_dir: Path) -> str:
     return "\n".join(parts) + (f"<p>Files: {links}</p>" if links else "")
 
 
-def _by_profile(name: str, frame, page_dir: Path, opts: Options) -> str:
-    """Ours, one subsection per profile (paper, small, smoke): draw_by_profile's figures."""
+def _by_profile(drawn: dict[str, list[Path]], page_dir: Path) -> str:
+    """Ours, one subsection per profile (paper, small, smoke): the figures an experiment's hooks drew."""
     parts = []
-    for profile, paths in draw_by_profile(name, frame, page_dir, opts).items():
+    for profile, paths in drawn.items():
         tag = html.escape(profile)
         parts.append(f'<h3 data-profile="{tag}">profile {tag}</h3>' + _ours(paths, page_dir))
     return "\n".join(parts)
@@ -149,17 +161,11 @@ def viewmap_section(results: Path, page_dir: Path) -> tuple[str, str]:
 
 def section(name: str, results: Path, page_dir: Path, opts: Options) -> tuple[str, str]:
     """(status, HTML) of one experiment: status 'ok', 'missing' or 'error'."""
-    spec = EXPERIMENTS[name]
-    title = f"{spec.figure}: {spec.description}" + (f" (reproduce {name})" if spec.kind == "jobs" else "")
-    try:
-        if spec.kind == "jobs":  # drawn by its own command (Fig. 1: MINE), not from a sweep's CSV
-            png = page_dir / f"{name}.png"
-            if not png.exists():
-                raise MissingResultsError(f"{png} does not exist")
-            paths = [png, *(p for p in [page_dir / f"{name}.pdf", results / f"{name}.csv"] if p.exists())]
-            status, ours = "ok", _ours(paths, page_dir)
-        else:
-            status, ours = "ok", _by_profile(name, load_frame(name, results=results), page_dir, opts)
+    spec, hooks = EXPERIMENTS[name], hooks_of(name)
+    title = f"{spec.figure}: {spec.description}" + (f" ({hooks.note})" if hooks.note else "")
+    try:  # drawn by its hooks from its results (Fig. 1's own from results/fig1.csv)
+        drawn = hooks.draw(name, Request(results=str(results), figures=str(page_dir)), opts=opts)
+        status, ours = "ok", _by_profile(drawn, page_dir)
     except MissingResultsError:
         status, ours = "missing", f'<p class="missing">not run yet: <code>reproduce {name}</code></p>'
     except (ResultsError, ValueError, KeyError) as err:
@@ -228,6 +234,11 @@ def main(argv: list[str] | None = None) -> int:
         print("reproduce report: --reps must be >= 1", file=sys.stderr)
         return 2
     from reproduce.results.collect import check_writable
+
+    if not Path(args.results).is_dir():
+        print(f"reproduce report: --results {args.results} is not a folder; give the folder of results CSVs "
+              "(default results)", file=sys.stderr)
+        return 2
 
     try:
         check_writable(Path(args.out).parent, "--out")

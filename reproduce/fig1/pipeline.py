@@ -285,6 +285,8 @@ def collect(out: Path) -> list[dict[str, Any]]:
         merged[key(r)] = r
     order = {v.name: i for i, v in enumerate(VIEWPOINTS)}
     rows = sorted(merged.values(), key=lambda r: (r["profile"], order.get(r["viewpoint"], 99), int(r["seed"])))
+    if not rows:  # nothing to collect: write nothing (an empty file would read as a result)
+        return rows
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as f:

@@ -1,6 +1,6 @@
 """An experiment's figures and tables from its results CSV alone (`reproduce plot`: reproduce/commands/plot.py).
 
-Imports neither torch nor dm_control: the CSVs are the whole input (design decision 6). An
+Imports neither torch nor dm_control: the CSVs are the whole input (docs/extending.md, "A new experiment"). An
 experiment that only reads others' runs (table1: fig3 + fig4, table2: fig5a) falls back to
 their CSVs when its own is absent.
 """
@@ -47,9 +47,6 @@ def load_frame(name: str, source: str | Path | None = None, results: str | Path 
 def draw(name: str, frame: pd.DataFrame, out: str | Path = "paper_figures", opts=None) -> list[Path]:
     """Draw experiment `name` from `frame` into folder `out`; returns the files written."""
     drawn = drawers()
-    spec = EXPERIMENTS.get(name)
-    if spec is not None and spec.kind == "jobs":
-        raise PlotError(f"{name} is drawn by its own command: `reproduce {name}` (it skips finished runs and redraws)")
     if name not in drawn:
         raise PlotError(f"no figure or table is drawn for experiment {name!r}; drawn: {', '.join(drawn)}")
     return load(drawn[name])(canonical_order(frame), Path(out), opts or Options())

@@ -31,7 +31,7 @@ VALUE_COLUMNS = {
              "final_camera_d", "final_camera_az", "final_camera_el"],
     "train": ["sensor_alpha", "r_amim", "r_nfp", "r_frm", "sensor_reward", "sensor_out_of_bounds", "return"],
 }
-"""The run-CSV columns kept per source (a subset of harness.trainer's EVAL_COLUMNS / TRAIN_COLUMNS)."""
+"""The run-CSV columns kept per source (eval: a subset of harness.trainer.EVAL_COLUMNS; train: of TRAIN_COLUMNS and the MOSER agent's metrics, moser.agent; a column a run lacks is NaN)."""
 REQUIRED = ("step", "return")
 """Columns a run CSV must have; a missing optional column becomes NaN."""
 

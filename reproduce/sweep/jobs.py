@@ -2,8 +2,8 @@
 
 A job is one resumable unit of work with a run directory: a callable 'module:function' target
 with keyword arguments, the file that marks it finished, and the run directories it depends on.
-A RunSpec of reproduce/experiments.py is one kind (``train_job``: the method's one trainer); a
-Fig. 1 (viewpoint, seed) run and its cached teacher are others (``fig1_jobs``). Both backends
+A RunSpec of reproduce/experiments.py is one kind (``train_job``: the method's one trainer); an
+experiment's own hooks make others (Fig. 1's teacher and runs: reproduce/fig1/hooks.py). Both backends
 (this module's local pool, reproduce/sweep/slurm.py) take the same list of jobs and call ``execute``.
 
 Why a pool of our own: submitit's LocalExecutor starts every job at once, and EGL contexts do
@@ -117,57 +117,9 @@ def evaluation_env_steps(cfg, budget: int) -> int:
 def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[str, ...], run_dir: str,
               threads: int = 0) -> None:
     """Worker target of a RunSpec job: build the method's config and train (or resume) the run."""
-    extra = [f"threads={threads}"] if threads else []  # a resumable change (moser.config.RESUMABLE_CHANGES)
+    extra = [f"threads={threads}"] if threads else []  # a resumable change (harness.config.RESUMABLE_CHANGES)
     cfg = method_config(method, profile, [*overrides, *extra], task=task, seed=seed)
     run_method(method, cfg, run_dir)
-
-
-def fig1_jobs(profile: str, seeds: int | None = None, viewpoints: list[str] | None = None, out: str = "results") -> list[Job]:
-    """Fig. 1 as jobs: its cached state teacher first, then one job per (viewpoint, seed) that depends on it.
-    seeds None: the Fig. 1 profile's own."""
-    from reproduce.fig1 import pipeline as fig1
-
-    seeds = fig1.get_profile(profile).seeds if seeds is None else seeds
-
-    teacher = str(fig1.teacher_dir(Path(out), profile))
-    meta = Path(teacher) / "teacher.json"
-    if meta.exists():  # an older teacher would count as done and fail every run that loads it
-        import json
-
-        from reproduce.fig1.policy import check_stored
-
-        check_stored(meta, json.loads(meta.read_text()), fig1.get_profile(profile).teacher)
-    jobs = [Job(teacher, "reproduce.sweep.jobs:fig1_teacher", (("profile", profile), ("out", out)), profile=profile,
-                done_file="teacher.json", label=f"fig1/{profile}/teacher")]
-    for run in fig1.plan(profile, seeds, viewpoints):
-        jobs.append(Job(str(run.run_dir(Path(out))), "reproduce.sweep.jobs:fig1_run",
-                        (("profile", profile), ("viewpoint", run.viewpoint), ("seed", run.seed), ("out", out)),
-                        (teacher,), profile=profile, done_file="result.json",
-                        label=f"fig1/{run.viewpoint}/seed{run.seed}"))
-    return jobs
-
-
-def _torch_threads(threads: int) -> None:
-    if threads:
-        import torch
-
-        torch.set_num_threads(threads)
-
-
-def fig1_teacher(profile: str, out: str, threads: int = 0) -> None:
-    """Worker target: train (or load) Fig. 1's state teacher of `profile`."""
-    from reproduce.fig1 import pipeline as fig1
-
-    _torch_threads(threads)
-    fig1.ensure_teacher(fig1.get_profile(profile), Path(out))
-
-
-def fig1_run(profile: str, viewpoint: str, seed: int, out: str, threads: int = 0) -> None:
-    """Worker target: one Fig. 1 (viewpoint, seed) run (reproduce.fig1.pipeline.run_one)."""
-    from reproduce.fig1 import pipeline as fig1
-
-    _torch_threads(threads)
-    fig1.run_one(fig1.Fig1Run(profile, viewpoint, seed), Path(out))
 
 
 # ----------------------------------------------------------------------------- state on disk
@@ -192,6 +144,9 @@ def run_state(job: Job) -> RunState:
 def execute(job: Job, threads: int = 0, wait_s: float = 0.0) -> int:
     """Run one job in this process: 0 when its run is finished, BUSY when another process trains
     it, 1 when it failed (FAILED in the run directory says why; the traceback goes to stdout)."""
+    from reproduce.plugins import load_plugins
+
+    load_plugins()  # a spawned worker or a SLURM task is a fresh process: a plugin's method, task or job target
     rd = job_dir(job).create()
     with rd.lock(wait_s) as locked:  # the trainer takes it too (re-entrant in this process)
         if not locked:
@@ -277,10 +232,11 @@ class Progress:
 
         self.jobs, self.every_s, self._last = jobs, every_s, 0.0
         total = sum(j.budget for j in jobs)
-        tty = sys.stderr.isatty()
-        # Redrawn every second on a terminal; every 30 s in a log file (a SLURM submitter's nohup.out).
-        self.bar = tqdm(total=total or None, unit=" env steps", unit_scale=True, file=sys.stderr, disable=not enabled,
-                        mininterval=1.0 if tty else 30.0, dynamic_ncols=True)
+        # A bar on a terminal; in a log file (a SLURM submitter's nohup.out) one line per finished run instead.
+        self.lines = enabled and not sys.stderr.isatty()
+        self.bar = tqdm(total=total or None, unit=" env steps", unit_scale=True, file=sys.stderr,
+                        disable=not enabled or self.lines, mininterval=1.0, dynamic_ncols=True)
+        self._done = {j.run_dir for j in jobs if job_dir(j).is_done()}
         self.update(force=True)
 
     def update(self, force: bool = False) -> None:
@@ -288,7 +244,11 @@ class Progress:
         if not force and time.time() - self._last < self.every_s:
             return
         self._last = time.time()
-        done = sum(job_dir(j).is_done() for j in self.jobs)
+        finished = {j.run_dir for j in self.jobs if job_dir(j).is_done()}
+        if self.lines:
+            for run in sorted(finished - self._done):
+                print(f"[sweep] finished {run} ({len(finished)}/{len(self.jobs)} runs done)", file=sys.stderr, flush=True)
+        self._done, done = finished, len(finished)
         steps = sum(j.budget if job_dir(j).is_done() else min(job_dir(j).last_step(), j.budget)
                     for j in self.jobs if j.budget)
         self.bar.set_description(f"runs {done}/{len(self.jobs)} done", refresh=False)

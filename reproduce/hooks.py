@@ -1,0 +1,150 @@
+"""An experiment's three hooks: what it runs, how its results are collected, how it is drawn.
+
+Every command reaches an experiment through these (`reproduce <experiment>`, `paper`, `status`,
+`plot`, `report`), never by its name. The default, `TrainerRuns`, is trainer runs from the
+experiment's cells: reproduce.experiments.plan, one reproduce.sweep.jobs.train_job each,
+collected into <results>/<name>.csv (reproduce.results.collect) and drawn by the spec's `drawer`.
+An experiment with work of another kind names its own in ExperimentSpec.hooks (Fig. 1's MINE
+pipeline: reproduce/fig1/hooks.py). Importing this module imports neither torch nor dm_control.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+from reproduce.experiments import ExperimentError, get_experiment, plan
+from reproduce.registry import load
+from reproduce.sweep.jobs import Job, train_job
+
+
+@dataclass(frozen=True)
+class Request:
+    """Which runs of an experiment, and where they and their results live: what every command
+    hands an experiment's hooks."""
+
+    profile: str = "smoke"
+    seeds: int | None = None
+    """Seeds 0..N-1; None: the profile's default (an experiment with its own jobs may have its own)."""
+    tasks: tuple[str, ...] | None = None
+    methods: tuple[str, ...] | None = None
+    runs: str = "runs"
+    """Root of the trainer's run directories."""
+    results: str = "results"
+    """Folder of the results CSVs (and of the run directories of an experiment with its own jobs)."""
+    figures: str = "paper_figures"
+    here: bool = True
+    """The runs train on this machine (False for SLURM): reproduce.experiments.resolves_to_default."""
+    replace: bool = False
+    """Collection drops the rows of runs the previous results CSV held but `runs` no longer has."""
+
+    @classmethod
+    def from_args(cls, args) -> Request:
+        """A Request from a command's parsed options (those it lacks keep their defaults)."""
+        names = [f for f in cls.__dataclass_fields__ if f != "here"]
+        given = {f: getattr(args, f) for f in names if getattr(args, f, None) is not None}
+        for f in ("tasks", "methods"):
+            if f in given:
+                given[f] = tuple(given[f])
+        return cls(**given, here=getattr(args, "backend", "local") == "local")
+
+
+class Hooks(Protocol):
+    """What ExperimentSpec.hooks names ('module:attr' of an object with these three methods)."""
+
+    note: str
+    """A few words `reproduce list` shows beside the experiment ('' for none)."""
+
+    def jobs(self, name: str, req: Request) -> list[Job]:
+        """The units of work (reproduce.sweep.jobs.Job) the experiment needs, dependencies first."""
+
+    def collect(self, name: str, req: Request) -> Path:
+        """Write the experiment's results from what its jobs have logged so far; returns the file."""
+
+    def draw(self, name: str, req: Request, source=None, opts=None) -> dict[str, list[Path]]:
+        """Draw its figures and tables into req.figures from its results (`source`: a results file or
+        folder, default req.results); returns profile -> the files written."""
+
+
+class TrainerRuns:
+    """The default hooks: trainer runs from the experiment's cells (and of the experiments it reads)."""
+
+    note = ""
+
+    def runs(self, name: str, req: Request) -> list:
+        """The RunSpecs of `name` for `req`; a --tasks/--methods name outside the experiment is an error."""
+        runs = plan(name, req.profile, req.seeds, req.tasks, req.methods, here=req.here)
+        _check_selection(name, runs, req.tasks, req.methods)
+        return runs
+
+    def jobs(self, name: str, req: Request) -> list[Job]:
+        """One train_job per planned run, under req.runs."""
+        return [train_job(r, req.runs) for r in self.runs(name, req)]
+
+    def collect(self, name: str, req: Request, runs=None) -> Path:
+        """<results>/<name>.csv from every run that has logged an evaluation (runs: these RunSpecs
+        instead of the whole plan), finished, unfinished or failed; those not finished are named."""
+        from harness.rundir import RunDir
+        from reproduce.results.collect import ResultsError, collect
+
+        runs = self.runs(name, req) if runs is None else runs
+        done = [r for r in runs if RunDir(r.run_dir(req.runs)).is_done()]
+        taken = [r for r in runs if (RunDir(r.run_dir(req.runs)) / RunDir.EVAL).exists()]
+        if not taken:
+            kept = Path(req.results) / f"{name}.csv"
+            raise ResultsError(f"none of the {len(runs)} runs of {name} has logged an evaluation under {req.runs}/ (e.g. "
+                               f"{runs[0].run_dir(req.runs) if runs else req.runs}); nothing written"
+                               f"{f', {kept} is kept' if kept.exists() else ''}. Check --runs and --profile")
+        path = collect(name, taken, root=req.runs, out=req.results, replace=req.replace)
+        print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
+        failed = [r.run_dir(req.runs) for r in taken if r not in done and RunDir(r.run_dir(req.runs)).failure() is not None]
+        partial = [r.run_dir(req.runs) for r in taken if r not in done and r.run_dir(req.runs) not in failed]
+        if partial:  # their last evaluation is where they stand, not the budget's final return
+            print(f"[sweep] unfinished, collected up to their last evaluation: {', '.join(map(str, partial))}")
+        if failed:
+            print(f"[sweep] failed, their rows kept up to their last evaluation: {', '.join(map(str, failed))}")
+        return path
+
+    def draw(self, name: str, req: Request, source=None, opts=None) -> dict[str, list[Path]]:
+        """The spec's drawer on its results frame, once per profile (reproduce.figures.draw)."""
+        from reproduce.figures.draw import draw_by_profile, load_frame
+
+        frame = load_frame(name, source, results=req.results)
+        return draw_by_profile(name, frame, req.figures, opts)
+
+
+TRAINER_RUNS = TrainerRuns()
+
+
+def hooks_of(name: str) -> Hooks:
+    """The hooks of experiment `name`: its spec's own, else TRAINER_RUNS."""
+    spec = get_experiment(name)
+    return load(spec.hooks) if spec.hooks else TRAINER_RUNS
+
+
+def collect_and_draw(name: str, req: Request, opts=None) -> None:
+    """Collect experiment `name`'s results, then draw them; a figure that cannot be drawn is one line
+    on stderr (its results are written). Errors of collection are the caller's."""
+    from reproduce.figures.common import PlotError
+    from reproduce.results.collect import ResultsError
+
+    hooks = hooks_of(name)
+    hooks.collect(name, req)
+    try:
+        for figures in hooks.draw(name, req, opts=opts).values():
+            print("\n".join(f"wrote {figure}" for figure in figures))
+    except (ResultsError, PlotError) as err:
+        print(f"reproduce plot: error: {err}", file=sys.stderr)
+
+
+def _check_selection(name: str, runs, tasks, methods) -> None:
+    """A --tasks/--methods name that is registered but not part of the experiment is an error too."""
+    full = plan(name, "smoke", 1) if tasks or methods else []
+    for what, chosen, key in (("method", methods, "method"), ("task", tasks, "task")):
+        have = list(dict.fromkeys(getattr(r, key) for r in full))
+        bad = [c for c in chosen or () if c not in have]
+        if bad:
+            raise ExperimentError(f"{what} {', '.join(map(repr, bad))} is not part of {name}; its {what}s: {', '.join(have)}")
+    if not runs:
+        raise ExperimentError(f"--tasks/--methods leave no runs of {name}")
