@@ -9,9 +9,9 @@ first, so a resumed run can refuse a changed one (harness/rundir.py RunDir.check
 from __future__ import annotations
 
 import dataclasses
-import math
 import functools
 import json
+import math
 import types
 import typing
 from dataclasses import dataclass, field, fields, replace
@@ -162,9 +162,9 @@ def _merged_class_dict(cls: type, name: str) -> dict[str, Any]:
 RESUMABLE_CHANGES = frozenset({"total_env_steps", "device", "threads", "save_video", "precision", "logger"})
 
 PRECISIONS = ("auto", "fp32", "bf16")
-EVAL_CAMERAS = ("learned", "start")
-"""RunConfig.eval_camera: the evaluation protocols."""
 """Valid values of RunConfig.precision (and of MINE's precision)."""
+EVAL_CAMERAS = ("learned", "start")
+"""Valid values of RunConfig.eval_camera: the evaluation protocols."""
 class ConfigError(ValueError):
     """A malformed preset name, override or config value."""
 
@@ -258,18 +258,23 @@ def _coerce(value: Any, current: Any, name: str) -> Any:
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
     """Turn ['model.deter=128', 'seed=3'] into a nested dict."""
-    nested: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like key=value (e.g. model.deter=128)")
-        key, value = item.split("=", 1)
-        parts = key.strip().split(".")
+    return nest((key.strip(), value) for key, value in (item.split("=", 1) for item in items))
+
+
+def nest(pairs) -> dict[str, Any]:
+    """Turn (dotted key, value) pairs, e.g. ('model.deter', '128'), into the nested dict _merge takes."""
+    nested: dict[str, Any] = {}
+    for key, value in pairs:
+        *parents, leaf = key.split(".")
         node = nested
-        for part in parts[:-1]:
+        for part in parents:
             node = node.setdefault(part, {})
             if not isinstance(node, dict):
-                raise ConfigError(f"override {item!r} conflicts with an earlier one")
-        node[parts[-1]] = value
+                raise ConfigError(f"override {key}={value} conflicts with an earlier one")
+        node[leaf] = value
     return nested
 
 

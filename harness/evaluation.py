@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from harness.config import EVAL_CAMERAS
+
 NO_POSE = np.full(3, np.nan)
 """The pose logged for an MJCF view, which has none (info['camera_pose'] is None there)."""
 
@@ -54,8 +56,8 @@ class Evaluation:
 def evaluate(agent, env, seeds: list[int], camera: str = "learned", video_frame=None) -> Evaluation:
     """Deterministic episodes of `agent` on `env`, one per env seed in `seeds`, with the camera
     protocol `camera` ('learned' or 'start'); `video_frame(obs)` collects the first episode's frames."""
-    if camera not in ("learned", "start"):
-        raise ValueError(f"eval camera {camera!r} is not one of learned, start")
+    if camera not in EVAL_CAMERAS:
+        raise ValueError(f"eval camera {camera!r} is not one of {', '.join(EVAL_CAMERAS)}")
     motor_dim = env.unwrapped.motor_dim
     out = Evaluation([], [], [])
     for i, seed in enumerate(seeds):

@@ -374,7 +374,7 @@ class RunDir:
         """`cfg` with the saved run's old defaults where a default has changed since it was saved
         (the config class's changed_defaults()) and `cfg` keeps the new one: a run resumes under its
         own config. Returns (config, the dotted keys adopted); a run without a checkpoint adopts none."""
-        from harness.config import _merge, to_dict, validate
+        from harness.config import _merge, nest, to_dict, validate
 
         if not self.has_checkpoint():
             return cfg, []
@@ -386,14 +386,7 @@ class RunDir:
                    if dotted(old, k) == v and dotted(new, k) == dotted(default, k) != v}
         if not adopted:
             return cfg, []
-        nested: dict[str, Any] = {}
-        for key, value in adopted.items():
-            *parents, leaf = key.split(".")
-            node = nested
-            for part in parents:
-                node = node.setdefault(part, {})
-            node[leaf] = value
-        cfg = _merge(cfg, nested)
+        cfg = _merge(cfg, nest(adopted.items()))
         validate(cfg)
         return cfg, sorted(adopted)
 

@@ -74,6 +74,13 @@ def episode_seed(seed: int, index: int, evaluation: bool = False) -> int:
     return (seed * 1_000_003 + index * 2 + int(evaluation)) % (2**31 - 1)
 
 
+def evaluation_seeds(cfg: RunConfig, evaluation: int, episodes: int | None = None) -> list[int]:
+    """The env seeds of evaluation number `evaluation` (0 first) of a run of `cfg`: its
+    cfg.eval_episodes episodes, or `episodes` from its first on (`reproduce rescore`)."""
+    n = cfg.eval_episodes if episodes is None else episodes
+    return [episode_seed(cfg.seed, evaluation * cfg.eval_episodes + i, evaluation=True) for i in range(n)]
+
+
 def peak_memory_bytes() -> int:
     """This process's peak resident memory so far (Linux: getrusage's ru_maxrss is in KiB)."""
     import resource
@@ -293,8 +300,8 @@ class Trainer:
     def _evaluate(self, start_wall: float) -> None:
         """`eval_episodes` deterministic episodes on a separate env, the camera as cfg.eval_camera says."""
         cfg, c = self.cfg, self.counters
-        seeds = [episode_seed(cfg.seed, c.evals * cfg.eval_episodes + i, evaluation=True) for i in range(cfg.eval_episodes)]
-        result = evaluate(self.agent, self.eval_env, seeds, cfg.eval_camera, self._video_frame if cfg.save_video else None)
+        result = evaluate(self.agent, self.eval_env, evaluation_seeds(cfg, c.evals), cfg.eval_camera,
+                          self._video_frame if cfg.save_video else None)
         row = {**result.row(c.env_steps), "wall_s": time.time() - start_wall}
         self.eval_log.write(row)
         self.logger.log_scalars("eval", c.env_steps, row)

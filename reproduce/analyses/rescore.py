@@ -52,16 +52,16 @@ def rescore(run_dir: str | Path, method: str | None = None, protocols=("learned"
 
     from harness.agent import check_agent, context_for
     from harness.checkpoint import CheckpointError, load_agent_state
-    from harness.config import ConfigError, from_dict
+    from harness.config import EVAL_CAMERAS, ConfigError, from_dict
     from harness.evaluation import evaluate
     from harness.rundir import RunDir, atomic_write_csv, read_csv
-    from harness.trainer import episode_seed, run_env
+    from harness.trainer import evaluation_seeds, run_env
     from reproduce.registry import get_method, load
 
     run_dir = Path(run_dir)
-    bad = [p for p in protocols if p not in ("learned", "start")]
+    bad = [p for p in protocols if p not in EVAL_CAMERAS]
     if bad:
-        raise RescoreError(f"unknown protocol {bad[0]!r}; valid: learned, start")
+        raise RescoreError(f"unknown protocol {bad[0]!r}; valid: {', '.join(EVAL_CAMERAS)}")
     if not (run_dir / RunDir.CONFIG).exists():
         raise RescoreError(f"{run_dir} is not a run directory (no config.json); give one made by `reproduce train`")
     spec = get_method(method_of(run_dir, method))
@@ -74,12 +74,11 @@ def rescore(run_dir: str | Path, method: str | None = None, protocols=("learned"
     if evals < 1:
         raise RescoreError(f"{run_dir}'s checkpoint precedes its first evaluation; train it further first")
     step = int(counters["env_steps"])
-    n = episodes or cfg.eval_episodes
-    seeds = [episode_seed(cfg.seed, (evals - 1) * cfg.eval_episodes + i, evaluation=True) for i in range(n)]
+    seeds = evaluation_seeds(cfg, evals - 1, episodes)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     own = {int(r["step"]): r["return"] for r in read_csv(run_dir / RunDir.EVAL)} if (run_dir / RunDir.EVAL).exists() else {}
-    env = run_env(dataclasses.replace(cfg, device="cpu"), spec.env_variant, evaluation=True)
+    env = run_env(cfg, spec.env_variant, evaluation=True)
     rows = []
     try:
         torch.manual_seed(cfg.seed)

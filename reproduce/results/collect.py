@@ -159,33 +159,28 @@ def gather(experiment: str, runs: list[RunSpec], root: str = "runs"
     return tidy, skipped, unreadable
 
 
-def _previous_rows(path: Path, keys: set[tuple], columns: list[str]) -> pd.DataFrame:
-    """The rows of an existing results CSV that belong to the runs `keys` (empty when it cannot be read)."""
+RUN_KEY = ["method", "variant", "task", "seed", "profile"]
+"""The columns that name a run in a results CSV."""
+
+
+def _previous(path: Path, columns: list[str]) -> tuple[pd.DataFrame, list[tuple]]:
+    """The rows of an existing results CSV (in `columns`) and each row's run key (RUN_KEY values,
+    seed an int); empty when there is no such file or it cannot be read as one."""
+    empty = pd.DataFrame(columns=columns), []
+    if not path.exists():
+        return empty
     try:
         old = pd.read_csv(path, dtype={"variant": str, "label": str})
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
-        return pd.DataFrame(columns=columns)
-    if any(c not in old.columns for c in ("method", "variant", "task", "seed", "profile")):
-        return pd.DataFrame(columns=columns)
+        return empty
+    if any(c not in old.columns for c in RUN_KEY):
+        return empty
     old["variant"] = old["variant"].fillna("")
-    mine = [(m, v, t, int(s), p) in keys for m, v, t, s, p in
-            zip(old["method"], old["variant"], old["task"], old["seed"], old["profile"])]
-    return old[mine].reindex(columns=columns)
-
-
-def _all_keys(path: Path) -> set[tuple]:
-    """Every (method, variant, task, seed, profile) of a results CSV (empty when unreadable)."""
     try:
-        old = pd.read_csv(path, dtype=str, keep_default_na=False)
-    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError):
-        return set()
-    cols = ["method", "variant", "task", "seed", "profile"]
-    if not all(c in old for c in cols):
-        return set()
-    try:
-        return {(m, v, t, int(sd), pr) for m, v, t, sd, pr in old[cols].itertuples(index=False)}
-    except ValueError:  # a seed that is not a number: not a results CSV of ours
-        return set()
+        keys = [(m, v, t, int(sd), pr) for m, v, t, sd, pr in old[RUN_KEY].itertuples(index=False)]
+    except (TypeError, ValueError):  # a seed that is not a number: not a results CSV of ours
+        return empty
+    return old.reindex(columns=columns), keys
 
 
 class UnwritableError(ResultsError):
@@ -248,22 +243,22 @@ def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str =
         raise ResultsError(f"no run of {experiment} under {root}/ has {source}.csv rows (looked for {len(dict.fromkeys(runs))} "
                            f"run directories, e.g. {runs[0].run_dir(root) if runs else root}); nothing written"
                            f"{f', {path} is kept' if path.exists() else ''}. Check --runs")
+    old, old_keys = _previous(path, list(tidy.columns))
     if unreadable:
-        kept = _previous_rows(path, set(unreadable), list(tidy.columns)) if path.exists() else tidy.iloc[:0]
+        kept = old[[k in unreadable for k in old_keys]]
         tidy = pd.concat([tidy, kept], ignore_index=True) if len(kept) else tidy
         for why in unreadable.values():
             print(f"[collect] {experiment}: {why}; its previous rows in {path} are kept ({len(kept)} rows in all "
                   "for the unreadable runs)", file=sys.stderr)
-    if path.exists() and not replace:
-        keys = ["method", "variant", "task", "seed", "profile"]
-        now = {(m, "" if pd.isna(v) else v, t, int(sd), pr) for m, v, t, sd, pr in tidy[keys].itertuples(index=False)}
-        old = _previous_rows(path, _all_keys(path) - now, list(tidy.columns))
-        if len(old):
-            tidy = pd.concat([tidy, old], ignore_index=True)
-            print(f"[collect] {experiment}: kept {len(old.groupby(keys))} run(s) of the previous {path} not found under "
-                  f"{root}/ (--replace drops them)", file=sys.stderr)
+    if not replace:
+        gathered = {(m, v, t, int(sd), pr) for m, v, t, sd, pr in tidy[RUN_KEY].itertuples(index=False)}
+        others = old[[k not in gathered for k in old_keys]]
+        if len(others):
+            tidy = pd.concat([tidy, others], ignore_index=True)
+            print(f"[collect] {experiment}: kept {len(others.groupby(RUN_KEY))} run(s) of the previous {path} not found "
+                  f"under {root}/ (--replace drops them)", file=sys.stderr)
     write_csv_atomic(tidy, path)
-    n_runs = len(tidy.groupby(["method", "variant", "task", "seed", "profile"])) if len(tidy) else 0
+    n_runs = len(tidy.groupby(RUN_KEY)) if len(tidy) else 0
     print(f"[collect] {experiment}: {n_runs} run(s), {len(tidy)} rows -> {path}", file=sys.stderr)
     if skipped:
         shown = ", ".join(skipped[:5]) + (f" and {len(skipped) - 5} more" if len(skipped) > 5 else "")
