@@ -73,3 +73,15 @@ def test_progress_off_a_terminal_is_one_line_per_finished_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("[sweep] finished") == 1 and f"{jobs[1].run_dir} (1/2 runs done)" in err
     assert "env steps" not in err and "\r" not in err
+
+
+def test_an_unreadable_run_keeps_its_rows_even_with_replace(tmp_path, capsys):
+    """--replace drops runs that are gone, never a run whose CSV broke: its previous rows stay."""
+    runs, out = tmp_path / "runs", tmp_path / "results"
+    _write_run(runs, RUNS[0], [1.0, 2.0])
+    _write_run(runs, RUNS[1], [3.0, 4.0, 5.0])
+    collect("fig3", RUNS, root=str(runs), out=str(out))
+    (Path(RUNS[1].run_dir(str(runs))) / "eval.csv").write_bytes(b"\x00\x01\xff not,a\ncsv\x00")
+    frame = pd.read_csv(collect("fig3", RUNS, root=str(runs), out=str(out), replace=True))
+    assert sorted(frame[frame.seed == 1]["return"]) == [3.0, 4.0, 5.0]
+    assert "its previous rows" in capsys.readouterr().err
