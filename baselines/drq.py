@@ -90,8 +90,10 @@ class DrqConfig(PixelConfig):
 def random_shift(pixels, pad: int, generator=None):
     """DrQ's augmentation: replicate-pad by `pad`, then crop back at a random offset per sample.
 
-    pixels (B, C, H, W) float; each output is its input shifted by (dy, dx) in [-pad, pad]^2,
-    with edge pixels repeated where the shift uncovers the border.
+    pixels (B, C, H, W), uint8 or float; each output is its input shifted by (dy, dx) in
+    [-pad, pad]^2, with edge pixels repeated where the shift uncovers the border. Callers shift the
+    uint8 frames and scale after: a gather commutes with the elementwise scaling, so the values are
+    the same, with a quarter of the bytes moved.
     """
     import torch
     import torch.nn.functional as F
@@ -99,13 +101,27 @@ def random_shift(pixels, pad: int, generator=None):
     if pad == 0:
         return pixels
     b, _, h, w = pixels.shape
-    padded = F.pad(pixels, (pad, pad, pad, pad), mode="replicate")
     oy = torch.randint(0, 2 * pad + 1, (b,), generator=generator, device=pixels.device)
     ox = torch.randint(0, 2 * pad + 1, (b,), generator=generator, device=pixels.device)
+    # replicate padding of uint8 is not implemented on every backend; float pads either way
+    padded = F.pad(pixels if pixels.is_floating_point() or pixels.device.type == "cpu" else pixels.float(),
+                   (pad, pad, pad, pad), mode="replicate")
+    if pixels.device.type == "cpu":
+        # one strided copy per sample: the generic advanced-index kernel moves one element at a
+        # time and took most of a DrQ-v2 update's non-matmul time (results/bench/floor_small_drqv2_sugarl.json)
+        out = torch.empty_like(pixels)
+        for i, (y, x) in enumerate(zip(oy.tolist(), ox.tolist())):
+            out[i] = padded[i, :, y:y + h, x:x + w]
+        return out
     rows = (oy[:, None] + torch.arange(h, device=pixels.device))[:, :, None]  # (B, H, 1)
     cols = (ox[:, None] + torch.arange(w, device=pixels.device))[:, None, :]  # (B, 1, W)
     batch = torch.arange(b, device=pixels.device)[:, None, None]
-    return padded.permute(0, 2, 3, 1)[batch, rows, cols].permute(0, 3, 1, 2)
+    return padded.permute(0, 2, 3, 1)[batch, rows, cols].permute(0, 3, 1, 2).to(pixels.dtype)
+
+
+def to_unit(pixels):
+    """uint8 frames as float32 in [0, 1]: pixels / 255, divided in place (one allocation, same values)."""
+    return pixels.float().div_(255.0)
 
 
 def drq_weight_init(module, convs: bool = False) -> None:
@@ -318,7 +334,7 @@ class DrqAgent(PixelAgent):
         return self.sac.act(obs, deterministic=deterministic)
 
     def _views(self, pixels, camera, n: int) -> list:
-        views = [random_shift(pixels, self.cfg.image_pad) for _ in range(n)]
+        views = [to_unit(random_shift(pixels, self.cfg.image_pad)) for _ in range(n)]
         return [(v, camera) for v in views] if self.cfg.sees_camera() else views
 
     def sac_batch(self, batch: int) -> tuple[dict, list, list]:
@@ -326,8 +342,8 @@ class DrqAgent(PixelAgent):
         torch = self._torch
         t = self.sample_transitions(batch)
         dev = self.device
-        obs = torch.as_tensor(t["obs"], device=dev).float() / 255.0
-        nxt = torch.as_tensor(t["next_obs"], device=dev).float() / 255.0
+        obs = torch.as_tensor(t["obs"], device=dev)  # uint8: _views shifts, then scales
+        nxt = torch.as_tensor(t["next_obs"], device=dev)
         cam, next_cam = (torch.as_tensor(t[k], device=dev) for k in ("camera", "next_camera"))
         tensors = {k: torch.as_tensor(t[k], device=dev) for k in ("action", "reward", "weight")}
         tensors["not_done"] = torch.ones_like(tensors["reward"])  # DMC and Jaco end by time limit only

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.drq import PixelAgent, PixelConfig, drq_weight_init, make_convs, random_shift
+from baselines.drq import PixelAgent, PixelConfig, drq_weight_init, make_convs, random_shift, to_unit
 
 # facebookresearch/drqv2 cfgs/config.yaml (nstep 3, batch_size 256) and cfgs/task/medium.yaml
 # (stddev_schedule linear(1.0,0.1,500000)): cheetah_run, reacher_easy, quadruped_run and
@@ -235,7 +235,7 @@ class DrqV2Agent(PixelAgent):
         out = {}
         for key, value in t.items():
             x = torch.as_tensor(value, device=self.device)
-            out[key] = random_shift(x.float() / 255.0, self.cfg.image_pad) if key.endswith("obs") else x
+            out[key] = to_unit(random_shift(x, self.cfg.image_pad)) if key.endswith("obs") else x
         return out
 
     def train_step(self) -> dict[str, float]:

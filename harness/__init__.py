@@ -6,7 +6,7 @@
     harness.replay    the sequence replay of uint8 frames, checkpointed in chunks
     harness.sac       the one soft actor-critic (MOSER's sensory policy, the DrQ family, SUGARL)
     harness.nets      encoders, decoders and MLPs
-    harness.rundir    the run directory's files: atomic writes, CSV logs, env.json
+    harness.rundir    the run directory's files: atomic writes, CSV logs, env.json, and their one reader
     harness.precision bf16 / fp32 arithmetic, decided in one place
     harness.mine      MINE mutual-information estimates (Fig. 1, viewmaps)
     harness.loggers   loggers beside the CSVs: the interface and its TensorBoard backend

@@ -282,7 +282,8 @@ def build_config(cls: type, presets: dict[str, dict[str, Any]], preset: str = "p
                  overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> Any:
     """A validated config of dataclass `cls` from a preset name, dotted overrides and keyword fields.
 
-    Every method's config is built here: MOSER's (make_config) and the baselines'.
+    Every method's config is built here: MOSER's (make_config) and the baselines'. camera.from_run
+    is left to harness.rundir.resolve_camera, which its callers apply: it reads a run directory.
     """
     if preset not in presets:
         raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(presets)}")
@@ -291,38 +292,15 @@ def build_config(cls: type, presets: dict[str, dict[str, Any]], preset: str = "p
         cfg = _merge(cfg, parse_overrides(overrides) if isinstance(overrides, list) else overrides)
     if top:
         cfg = _merge(cfg, top)
-    cfg = resolve_camera(cfg)
     validate(cfg)
     return cfg
 
 
-def resolve_camera(cfg: Any) -> Any:
-    """Fill camera.pose from camera.from_run: the final evaluation camera of a finished run."""
-    cam = cfg.camera
-    if cam.from_run is None:
-        return cfg
-    import csv
-    from pathlib import Path
-
-    run = Path(cam.from_run)
-    if not (run / "DONE").exists() or not (run / "eval.csv").exists():
-        raise ConfigError(f"camera.from_run={cam.from_run!r} is not a finished run (no DONE and eval.csv there)")
-    try:
-        source_task = json.loads((run / "config.json").read_text()).get("task")
-    except (OSError, json.JSONDecodeError, AttributeError):
-        source_task = None
-    if source_task is not None and source_task != cfg.task:
-        raise ConfigError(f"camera.from_run={cam.from_run!r} is a run of {source_task}, not of {cfg.task}: its camera "
-                          "was learned for another scene. Give that pose as camera.pose=d,az,el if you mean it")
-    with open(run / "eval.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    try:
-        pose = tuple(float(rows[-1][f"final_camera_{axis}"]) for axis in ("d", "az", "el"))
-    except (IndexError, KeyError, ValueError):
-        raise ConfigError(f"{run / 'eval.csv'} has no final_camera_d/az/el in its last row") from None
-    if cam.pose is not None and tuple(cam.pose) != pose:
-        raise ConfigError(f"camera.pose={cam.pose} contradicts camera.from_run (its final camera is {pose})")
-    return replace(cfg, camera=replace(cam, pose=pose))
+def with_overrides(cfg: Any, overrides: list[str]) -> Any:
+    """`cfg` with dotted `overrides` applied (as build_config applies them), validated."""
+    cfg = _merge(cfg, parse_overrides(overrides))
+    validate(cfg)
+    return cfg
 
 
 def validate(cfg: RunConfig) -> None:

@@ -12,21 +12,24 @@
     <run>/.sweep.lock     held by whoever trains the run (the trainer takes it)
     <run>/log.txt         stdout of a sweep worker (slurm-<job>.out under SLURM)
 Every file is replaced atomically (tmp + fsync + rename), so a kill -9 leaves the last
-checkpoint usable; on resume, CSV rows past the checkpoint are dropped. Importing this module
-imports no torch: `reproduce status`, dry runs and plotting read run directories through it.
+checkpoint usable; on resume, CSV rows past the checkpoint are dropped. `RunDir` is the one reader
+too (rows, saved config, environment, final camera, place in the layout), and `scan(root)` finds the
+run directories under a root. Importing this module imports no torch (nor pandas): `reproduce status`,
+dry runs and plotting read run directories through it.
 """
 from __future__ import annotations
 
 import csv
 import io
 import json
+import math
 import os
 import platform
 import subprocess
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any, BinaryIO, Iterator
@@ -234,6 +237,11 @@ class ConfigMismatchError(RuntimeError):
     """The run directory holds a run with a different config."""
 
 
+class RunFileError(ValueError):
+    """A run file that is missing where it must be, or there but unreadable or malformed; the
+    message names the file and what is wrong (callers add what to do)."""
+
+
 @dataclass
 class RunState:
     """What a run directory says about its run (`reproduce status`)."""
@@ -245,6 +253,17 @@ class RunState:
     budget: int = 0
     log: str | None = None
     reason: str = ""
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """A run directory's place in the layout: what names the run (RunDir.layout; variant '' for 'default')."""
+
+    method: str
+    task: str
+    profile: str
+    variant: str
+    seed: int
 
 
 class RunDir:
@@ -360,15 +379,36 @@ class RunDir:
         return False
 
     # ----- config -------------------------------------------------------------------------------
-    def saved_config(self) -> dict[str, Any] | None:
-        """config.json as a dict (None when absent); ConfigMismatchError when it is not JSON."""
+    def config(self, missing_ok: bool = False) -> dict[str, Any] | None:
+        """config.json as a dict; RunFileError when it is absent ("... is not a run directory (no
+        config.json)"; None with `missing_ok`), not JSON or not a JSON object."""
         path = self.path / self.CONFIG
         if not path.exists():
-            return None
+            if missing_ok:
+                return None
+            raise RunFileError(f"{self.path} is not a run directory (no {self.CONFIG})")
         try:
-            return json.loads(path.read_text())
+            data = json.loads(path.read_text())
         except json.JSONDecodeError as err:
-            raise ConfigMismatchError(f"{path} is not valid JSON ({err}); remove the run directory to start over") from None
+            raise RunFileError(f"{path} is not valid JSON ({err})") from None
+        if not isinstance(data, dict):
+            raise RunFileError(f"{path} holds no config (a JSON object), but {type(data).__name__}")
+        return data
+
+    def saved_config(self) -> dict[str, Any] | None:
+        """config.json as a dict (None when absent); ConfigMismatchError when it cannot be read (before a resume)."""
+        try:
+            return self.config(missing_ok=True)
+        except RunFileError as err:
+            raise ConfigMismatchError(f"{err}; remove the run directory to start over") from None
+
+    def environment(self) -> dict[str, Any] | None:
+        """env.json as a dict; None when it is absent or not a JSON object."""
+        try:
+            data = json.loads((self.path / self.ENV).read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            return None
+        return data if isinstance(data, dict) else None
 
     def adopt_changed_defaults(self, cfg: Any) -> tuple[Any, list[str]]:
         """`cfg` with the saved run's old defaults where a default has changed since it was saved
@@ -414,6 +454,64 @@ class RunDir:
             raise ConfigMismatchError(
                 f"{self.path} holds a run with a different config ({detail}). Use a new run directory, "
                 f"or remove this one to start over. Only {sorted(RESUMABLE_CHANGES)} may change on resume.")
+
+    # ----- rows ---------------------------------------------------------------------------------
+    def rows(self, name: str, needed: tuple[str, ...] = (), numbers: tuple[str, ...] | None = None):
+        """<run>/<name> (train.csv, eval.csv, camera_path.csv; '.csv' may be left out) as a pandas frame,
+        the one reader of a run's CSVs: None when the file is absent or has no bytes. `needed`: columns
+        it must have; `numbers`: columns that must hold numbers where present (default `needed`), made
+        floats; a needed 'step' may not be empty. RunFileError naming the file otherwise."""
+        import pandas as pd
+
+        path = self.path / (name if name.endswith(".csv") else f"{name}.csv")
+        if not path.exists() or path.stat().st_size == 0:
+            return None
+        try:  # round_trip: the floats Python's float() reads (camera.from_run's pose is compared on resume)
+            frame = pd.read_csv(path, float_precision="round_trip")
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, OSError) as err:
+            raise RunFileError(f"{path} is not a readable CSV ({str(err).strip()}); fix or remove it") from None
+        missing = [c for c in needed if c not in frame.columns]
+        if missing:
+            raise RunFileError(f"{path} lacks the column(s) {missing} (has {list(frame.columns)[:8]}...); "
+                               f"is it a run's {path.name}?")
+        for col in [c for c in (needed if numbers is None else numbers) if c in frame.columns]:
+            values = pd.to_numeric(frame[col], errors="coerce")
+            bad = values.isna() & frame[col].notna()
+            if bad.any():
+                row = int(bad.idxmax())
+                raise RunFileError(f"{path}: column {col!r} holds a non-number {frame[col][row]!r} "
+                                   f"(data row {row + 1}); fix or remove the file")
+            frame[col] = values.astype(float)
+        if "step" in needed and frame["step"].isna().any():
+            raise RunFileError(f"{path}: empty 'step' in data row {int(frame['step'].isna().idxmax()) + 1}")
+        return frame
+
+    def final_camera(self) -> tuple[float, float, float]:
+        """The camera (d, az, el) the run's last evaluation ended with (eval.csv's final_camera_*):
+        what camera.from_run takes. RunFileError when eval.csv has no such last row."""
+        axes = tuple(f"final_camera_{axis}" for axis in ("d", "az", "el"))
+        try:
+            frame = self.rows(self.EVAL, numbers=axes)
+            pose = tuple(float(frame[c].iloc[-1]) for c in axes)
+        except (RunFileError, TypeError, KeyError, IndexError):  # no file, no such column, no row
+            pose = (math.nan,)
+        if any(math.isnan(v) for v in pose):
+            raise RunFileError(f"{self.path / self.EVAL} has no final_camera_d/az/el in its last row")
+        return pose
+
+    def camera_path(self):
+        """The latest evaluation's camera path (camera_path.csv: eval_step, t, camera_d/az/el) as a
+        frame; None before the run's first evaluation."""
+        return self.rows(self.CAMERA_PATH, ("t", "camera_d", "camera_az", "camera_el"))
+
+    def layout(self) -> RunKey | None:
+        """Where the directory sits in the layout <root>/<method>/<task>/<profile>/<variant>/seed<k> of
+        every run of a sweep; None for a directory laid out otherwise."""
+        parts = self.path.parts[-5:]
+        if len(parts) < 5 or not parts[-1].startswith("seed") or not parts[-1][4:].isdigit():
+            return None
+        method, task, profile, variant, seed = parts
+        return RunKey(method, task, profile, "" if variant == "default" else variant, int(seed[4:]))
 
     # ----- state --------------------------------------------------------------------------------
     def last_step(self) -> int:
@@ -468,3 +566,41 @@ def dotted(d: dict, key: str) -> Any:
     for part in key.split("."):
         d = d.get(part, "<missing>") if isinstance(d, dict) else "<missing>"
     return d
+
+
+def scan(root: str | Path, profile: str = "*", holding: str = RunDir.CONFIG) -> list[RunDir]:
+    """Every run directory under `root` laid out as <method>/<task>/<profile>/<variant>/seed<k>
+    (`profile`: one profile's only) that holds the file `holding` (config.json: the trainer has
+    started it), in path order."""
+    found = (RunDir(path.parent) for path in sorted(Path(root).glob(f"*/*/{profile}/*/seed*/{holding}")))
+    return [rd for rd in found if rd.layout() is not None]
+
+
+def resolve_camera(cfg: Any) -> Any:
+    """`cfg` with camera.pose filled from camera.from_run: the final evaluation camera of a finished
+    run of the same task (ConfigError otherwise). Applied after harness.config.build_config, which
+    reads no run directory, by whoever builds a run's config, and by a sweep worker as its run starts."""
+    from harness.config import ConfigError, validate
+
+    cam = cfg.camera
+    if cam.from_run is None:
+        return cfg
+    run = RunDir(cam.from_run)
+    if not run.is_done() or not (run / RunDir.EVAL).exists():
+        raise ConfigError(f"camera.from_run={cam.from_run!r} is not a finished run (no DONE and eval.csv there)")
+    try:
+        source_task = (run.config(missing_ok=True) or {}).get("task")
+    except (RunFileError, OSError):  # a source without a readable config is checked by its camera alone
+        source_task = None
+    if source_task is not None and source_task != cfg.task:
+        raise ConfigError(f"camera.from_run={cam.from_run!r} is a run of {source_task}, not of {cfg.task}: its camera "
+                          "was learned for another scene. Give that pose as camera.pose=d,az,el if you mean it")
+    try:
+        pose = run.final_camera()
+    except RunFileError as err:
+        raise ConfigError(str(err)) from None
+    if cam.pose is not None and tuple(cam.pose) != pose:
+        raise ConfigError(f"camera.pose={cam.pose} contradicts camera.from_run (its final camera is {pose})")
+    cfg = replace(cfg, camera=replace(cam, pose=pose))
+    validate(cfg)  # the pose against the task's bounds, and camera.mjcf beside it
+    return cfg

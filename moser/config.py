@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from harness.config import ConfigError, RunConfig, SacConfig, build_config, check_positive
+from harness.rundir import resolve_camera
 
 CONDITIONS = ("action", "pose", "none")
 """What the image decoder may see besides the latent (ModelConfig.condition)."""
@@ -223,7 +224,8 @@ trainable (the usual SAC log-std bounds; camera resets bootstrap). Learning math
 
 
 def make_config(preset: str = "paper", overrides: list[str] | dict[str, Any] | None = None, **top: Any) -> MoserConfig:
-    """Build a validated MOSER config from a preset name, dotted overrides and keyword fields."""
-    return build_config(MoserConfig, PRESETS, preset, overrides, **top)
+    """Build a validated MOSER config from a preset name, dotted overrides and keyword fields
+    (camera.from_run resolved: harness.rundir.resolve_camera)."""
+    return resolve_camera(build_config(MoserConfig, PRESETS, preset, overrides, **top))
 
 

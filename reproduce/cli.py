@@ -37,6 +37,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "views": ("harness.envs.viewgrid:main", "PNG grid of every task from a few camera poses"),
     "rescore": ("reproduce.analyses.rescore:main", "score a run's checkpoint again with the learned camera and with the "
                 "camera held at the start pose (no training): <run>/rescore.csv"),
+    "camera-course": ("reproduce.analyses.camera_course:main", "where a run's camera went, bin by bin, beside its "
+                      "evaluation returns (Markdown; --csv)"),
     "viewmap": ("reproduce.analyses.viewmap:main", "a MOSER run's intrinsic rewards (and MINE) over a grid of fixed camera poses"),
 }
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from harness.envs.tasks import TASKS, paper_tasks
 from moser.config import PAPER_LITERAL
-from reproduce.registry import ABLATIONS, METHODS, SENSOR_FREQUENCIES, RunSpec
+from reproduce.registry import ABLATIONS, METHODS, SENSOR_FREQUENCIES, RunSpec, planned, run_config
 
 DMC_TASKS = paper_tasks("dmc")
 JACO_TASKS = paper_tasks("jaco")
@@ -71,11 +71,6 @@ class ExperimentSpec:
     drawn (reproduce/hooks.py Hooks); empty: trainer runs from its cells, collected into
     results/<name>.csv and drawn by `drawer` (reproduce.hooks.TrainerRuns). Fig. 1's MINE
     pipeline has its own: reproduce/fig1/hooks.py."""
-
-    @property
-    def kind(self) -> str:
-        """'runs' (trainer runs from its cells) or 'jobs' (its own hooks' units of work)."""
-        return "jobs" if self.hooks else "runs"
 
 
 _ABLATION_VARIANTS = tuple((f"-{name}", (override,)) for name, (override, _) in ABLATIONS.items())
@@ -240,35 +235,41 @@ def paper_experiments() -> list[str]:
     return [name for name, exp in EXPERIMENTS.items() if not exp.figure.startswith("harness")]
 
 
-def resolves_to_default(method: str, task: str, profile: str, overrides: list[str], here: bool = True) -> bool:
+def resolves_to_default(method: str, task: str, profile: str, overrides: list[str], here: bool = True,
+                        built: dict | None = None) -> bool:
     """Whether `overrides` leave `method`'s config on `task` at `profile` as it is by default (Fig. 5b's
     k equal to the task's own k): such a variant is the default run, not a second one. here: the runs
     train on this machine, so a precision that resolves to the default's here is the same too
-    (`precision` where auto is fp32); False for runs planned elsewhere (SLURM nodes)."""
+    (`precision` where auto is fp32); False for runs planned elsewhere (SLURM nodes). The two configs
+    are seed 0's runs', built once with `built` (reproduce.registry.run_config)."""
     from harness.config import resolved_dict, trained_dict
-    from reproduce.registry import method_config
 
     same = trained_dict if here else resolved_dict
-    return same(method_config(method, profile, overrides, task=task)) == same(method_config(method, profile, task=task))
+    variant, default = RunSpec(method, task, 0, profile, tuple(overrides)), RunSpec(method, task, 0, profile)
+    return same(run_config(variant, built)) == same(run_config(default, built))
 
 
-def reused_variants(name: str, profile: str, tasks=None, methods=None, here: bool = True) -> list[tuple[str, str, str, str]]:
+def reused_variants(name: str, profile: str, tasks=None, methods=None, here: bool = True,
+                    built: dict | None = None) -> list[tuple[str, str, str, str]]:
     """(method, task, variant label, why) of each variant of experiment `name` that cell_runs trains as
     the default run because its config resolves to the default's (resolves_to_default): what the dry
-    run names, so that a variant missing from the plan is explained."""
-    out = []
+    run names, so that a variant missing from the plan is explained. `built`: as plan's."""
+    out, built = [], {} if built is None else built
     for cell in get_experiment(name).cells:
-        anywhere = {(r.method, r.task, r.setting) for r in cell_runs(cell, profile, 1, tasks, methods, here=False) if r.setting}
-        for r in cell_runs(cell, profile, 1, tasks, methods, here):
+        anywhere = {(r.method, r.task, r.setting) for r in cell_runs(cell, profile, 1, tasks, methods, here=False, built=built)
+                    if r.setting}
+        for r in cell_runs(cell, profile, 1, tasks, methods, here, built):
             if r.setting:
                 out.append((r.method, r.task, r.setting, "the same settings" if (r.method, r.task, r.setting) in anywhere
                             else "its precision computes as the default's on this machine (auto is fp32 here)"))
     return out
 
 
-def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None, here: bool = True) -> list[RunSpec]:
-    """The RunSpecs of one cell, optionally restricted to some tasks and methods (here: resolves_to_default)."""
-    runs = []
+def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None, here: bool = True,
+              built: dict | None = None) -> list[RunSpec]:
+    """The RunSpecs of one cell, optionally restricted to some tasks and methods (here: resolves_to_default),
+    each carrying its config (RunSpec.config), built once for everyone sharing `built`."""
+    runs, built = [], {} if built is None else built
     for method in cell.methods:
         if method not in METHODS:
             raise ExperimentError(f"method {method!r} of this experiment is not registered; registered: {', '.join(METHODS)}")
@@ -281,25 +282,49 @@ def cell_runs(cell: Cell, profile: str, seeds: int, tasks=None, methods=None, he
                 extra = list(overrides)
                 if profile in cell.budget:
                     extra.append(f"total_env_steps={cell.budget[profile]}")
-                same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra, here)
+                same_as_default = cell.camera_from is None and extra and resolves_to_default(method, task, profile, extra, here, built)
                 for seed in range(seeds):
                     if same_as_default:  # trained once: the default run, shown as this variant
-                        runs.append(RunSpec(method, task, seed, profile, setting=label))
+                        runs.append(planned(RunSpec(method, task, seed, profile, setting=label), built))
                         continue
                     if cell.camera_from is None:
-                        runs.append(RunSpec(method, task, seed, profile, tuple(extra), label))
+                        runs.append(planned(RunSpec(method, task, seed, profile, tuple(extra), label), built))
                         continue
-                    source = RunSpec(cell.camera_from, task, seed, profile)  # the default run of that method
+                    source = planned(RunSpec(cell.camera_from, task, seed, profile), built)  # that method's default run
                     runs.append(source)
-                    runs.append(RunSpec(method, task, seed, profile, (*extra, f"camera.from_run={source.run_dir()}"),
-                                        label, depends=(source.run_dir(),)))
+                    runs.append(planned(RunSpec(method, task, seed, profile, (*extra, f"camera.from_run={source.run_dir()}"),
+                                                label, depends=(source.run_dir(),)), built))
     return runs
 
 
+def members(name: str) -> tuple[list[str], list[str]]:
+    """(methods, tasks) of experiment `name`'s plan, with those of the experiments it reads, in the
+    order plan() lists them, and without building a config: what --methods and --tasks may name."""
+    ordered = sorted(_walk(name), key=lambda s: s[2])  # as plan(): runs others depend on first
+    return list(dict.fromkeys(m for m, _, _ in ordered)), list(dict.fromkeys(t for _, t, _ in ordered))
+
+
+def _walk(name: str) -> list[tuple[str, str, bool]]:
+    """(method, task, depends on another run) of each run plan() makes for `name`, in its order."""
+    exp, seen = get_experiment(name), []
+    for other in exp.reads:
+        seen += _walk(other)
+    for cell in exp.cells:
+        for method in cell.methods:
+            for task in cell.tasks:
+                if cell.camera_from is not None:
+                    seen.append((cell.camera_from, task, False))
+                seen.append((method, task, cell.camera_from is not None))
+    return seen
+
+
 def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None, methods=None,
-         here: bool = True) -> list[RunSpec]:
-    """Every run experiment `name` needs (its own and those it reads), each once, dependencies first.
-    here: the runs train on this machine (False for SLURM: see resolves_to_default)."""
+         here: bool = True, built: dict | None = None) -> list[RunSpec]:
+    """Every run experiment `name` needs (its own and those it reads), each once, dependencies first,
+    each carrying its config. here: the runs train on this machine (False for SLURM: see
+    resolves_to_default). built: a memo of the configs built (reproduce.registry.run_config), shared
+    by whoever plans the same runs again (reproduce.hooks.Request.built); default: this plan's own."""
+    built = {} if built is None else built
     _check([profile], PROFILES, "profile")
     exp = get_experiment(name)
     if tasks is not None:
@@ -311,9 +336,9 @@ def plan(name: str, profile: str = "smoke", seeds: int | None = None, tasks=None
         raise ExperimentError(f"--seeds must be >= 1, got {seeds}")
     runs: list[RunSpec] = []
     for other in exp.reads:
-        runs += plan(other, profile, seeds, tasks, methods, here)
+        runs += plan(other, profile, seeds, tasks, methods, here, built)
     for cell in exp.cells:
-        runs += cell_runs(cell, profile, seeds, tasks, methods, here)
+        runs += cell_runs(cell, profile, seeds, tasks, methods, here, built)
     unique = list(dict.fromkeys(runs))  # shared runs once, first occurrence kept
     by_dir: dict[str, RunSpec] = {}
     for run in unique:

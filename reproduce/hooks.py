@@ -10,11 +10,11 @@ pipeline: reproduce/fig1/hooks.py). Importing this module imports neither torch 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-from reproduce.experiments import ExperimentError, get_experiment, plan
+from reproduce.experiments import ExperimentError, get_experiment, members, plan
 from reproduce.registry import load
 from reproduce.sweep.jobs import Job, train_job
 
@@ -38,11 +38,15 @@ class Request:
     """The runs train on this machine (False for SLURM): reproduce.experiments.resolves_to_default."""
     replace: bool = False
     """Collection drops the rows of runs the previous results CSV held but `runs` no longer has."""
+    built: dict = field(default_factory=dict, compare=False, repr=False)
+    """The configs built for this request's runs (reproduce.registry.run_config's memo): whatever
+    plans them again for it (collection after the sweep, each experiment of `reproduce paper`, the
+    dry run's notes) builds none twice."""
 
     @classmethod
     def from_args(cls, args) -> Request:
         """A Request from a command's parsed options (those it lacks keep their defaults)."""
-        names = [f for f in cls.__dataclass_fields__ if f != "here"]
+        names = [f for f in cls.__dataclass_fields__ if f not in ("here", "built")]
         given = {f: getattr(args, f) for f in names if getattr(args, f, None) is not None}
         for f in ("tasks", "methods"):
             if f in given:
@@ -74,12 +78,12 @@ class TrainerRuns:
 
     def runs(self, name: str, req: Request) -> list:
         """The RunSpecs of `name` for `req`; a --tasks/--methods name outside the experiment is an error."""
-        runs = plan(name, req.profile, req.seeds, req.tasks, req.methods, here=req.here)
+        runs = plan(name, req.profile, req.seeds, req.tasks, req.methods, here=req.here, built=req.built)
         _check_selection(name, runs, req.tasks, req.methods)
         return runs
 
     def jobs(self, name: str, req: Request) -> list[Job]:
-        """One train_job per planned run, under req.runs."""
+        """One train_job per planned run, under req.runs, each carrying the config its plan built."""
         return [train_job(r, req.runs) for r in self.runs(name, req)]
 
     def collect(self, name: str, req: Request, runs=None) -> Path:
@@ -140,9 +144,8 @@ def collect_and_draw(name: str, req: Request, opts=None) -> None:
 
 def _check_selection(name: str, runs, tasks, methods) -> None:
     """A --tasks/--methods name that is registered but not part of the experiment is an error too."""
-    full = plan(name, "smoke", 1) if tasks or methods else []
-    for what, chosen, key in (("method", methods, "method"), ("task", tasks, "task")):
-        have = list(dict.fromkeys(getattr(r, key) for r in full))
+    have_methods, have_tasks = members(name)
+    for what, chosen, have in (("method", methods, have_methods), ("task", tasks, have_tasks)):
         bad = [c for c in chosen or () if c not in have]
         if bad:
             raise ExperimentError(f"{what} {', '.join(map(repr, bad))} is not part of {name}; its {what}s: {', '.join(have)}")

@@ -9,7 +9,8 @@ expand into RunSpecs, which the sweep runner (reproduce/sweep/jobs.py) hands to 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 
 def load(target: str):
@@ -128,11 +129,13 @@ def method_presets(name: str) -> dict:
 
 
 def method_config(name: str, preset: str = "paper", overrides=None, **top):
-    """A validated config for method `name` (moser.config.build_config with its class and presets)."""
+    """A validated config for method `name` (harness.config.build_config with its class and presets,
+    camera.from_run resolved by harness.rundir.resolve_camera)."""
     from harness.config import build_config, check_env_variant
+    from harness.rundir import resolve_camera
 
     spec = get_method(name)
-    cfg = build_config(load(spec.config), load(spec.presets), preset, overrides, **top)
+    cfg = resolve_camera(build_config(load(spec.config), load(spec.presets), preset, overrides, **top))
     check_env_variant(cfg, spec.env_variant)
     return cfg
 
@@ -197,6 +200,9 @@ class RunSpec:
     """The experiment's name for this run where it reuses another's directory: Fig. 5b's k=10 on
     cheetah is fig3's default run (its config is the same), so the run is trained once and its rows
     say 'k=10' in fig5b's results. Empty: the variant."""
+    config: Any = field(default=None, compare=False, repr=False)
+    """Its config (camera.from_run left to the run's start), built once when it is planned
+    (run_config) and carried to its job and its worker; None: built when its job is made."""
 
     @property
     def shown_variant(self) -> str:
@@ -204,6 +210,36 @@ class RunSpec:
         return self.setting or self.variant
 
     def run_dir(self, root: str = "runs") -> str:
+        """Its run directory under `root`: <method>/<task>/<profile>/<variant or default>/seed<k>."""
         tag = self.variant or "default"
         return f"{root}/{self.method}/{self.task}/{self.profile}/{tag}/seed{self.seed}"
+
+    @property
+    def planned_overrides(self) -> tuple[str, ...]:
+        """Its overrides but camera.from_run, which names a run that may not have finished yet."""
+        return tuple(o for o in self.overrides if not o.startswith(FROM_RUN))
+
+
+FROM_RUN = "camera.from_run="
+"""The override that takes a fixed camera from another run (Fig. 7): resolved when the run starts."""
+
+
+def run_config(run: RunSpec, built: dict | None = None):
+    """The config `run` trains, camera.from_run left out: run.config where planning built it, else
+    built now (method_config), once per run for everyone sharing `built` (a memo: reproduce.hooks.
+    Request.built, or one plan's own)."""
+    if run.config is not None:
+        return run.config
+    key = (run.method, run.task, run.seed, run.profile, run.planned_overrides)
+    if built is not None and key in built:
+        return built[key]
+    cfg = method_config(run.method, run.profile, list(run.planned_overrides), task=run.task, seed=run.seed)
+    if built is not None:
+        built[key] = cfg
+    return cfg
+
+
+def planned(run: RunSpec, built: dict | None = None) -> RunSpec:
+    """`run` carrying its config (run_config)."""
+    return run if run.config is not None else replace(run, config=run_config(run, built))
 

@@ -14,7 +14,6 @@ it has, and must lie within FACTOR of it (either way). Saves results/bench/proje
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import re
@@ -90,18 +89,22 @@ def smoke(method: str, root: Path, measured: Measured) -> list[dict]:
 
 def small(run_dir: str, measured: Measured) -> list[dict]:
     """Check one existing run directory of profile `small` at the point it has reached."""
-    run = Path(run_dir)
-    method, task, profile, _, seed = run.parts[-5:]
-    steps = RunDir(run).last_step()
+    run, rd = Path(run_dir), RunDir(run_dir)
+    key = rd.layout()
+    if key is None:
+        raise SystemExit(f"check_projection: {run} is not laid out as <method>/<task>/<profile>/<variant>/seed<k>")
+    steps = rd.last_step()
     # the run as if its budget were what it has trained: its seed steps and evaluations so far
-    job = train_job(RunSpec(method, task, int(seed.removeprefix("seed")), profile, (f"total_env_steps={steps}",)))
-    with open(run / RunDir.TRAIN) as f:
-        wall = float(list(csv.DictReader(f))[-1]["wall_s"])
+    job = train_job(RunSpec(key.method, key.task, key.seed, key.profile, (f"total_env_steps={steps}",)))
+    train = rd.rows(RunDir.TRAIN, ("step", "wall_s"))
+    if train is None or train.empty:
+        raise SystemExit(f"check_projection: {run / RunDir.TRAIN} has no rows yet")
+    wall = float(train["wall_s"].iloc[-1])
     log = run / RunDir.LOG  # the sweep's copy of the run's output (`reproduce train` prints it instead)
     peaks = re.findall(r"\[checkpoint\] env step ([\d,]+) \| peak memory ([\d.]+) GB", log.read_text() if log.exists() else "")
     peak = float(peaks[-1][1]) * 1e9 if peaks else None
     at = int(peaks[-1][0].replace(",", "")) if peaks else steps
-    return check(profile, run, job, steps, get_task(task).replay_rows(at), wall, peak, measured)
+    return check(key.profile, run, job, steps, get_task(key.task).replay_rows(at), wall, peak, measured)
 
 
 def main() -> None:

@@ -15,8 +15,9 @@ from runtools import run_train
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures" / "results"
 
-# (argv, exit code, text the last stderr line must hold). {run}: a finished smoke MOSER run,
-# {results}: a results folder (copies of the fixtures), {file}: a plain file, {tmp}: a scratch folder.
+# (argv, exit code, text the last stderr line must hold). {run}: a finished smoke MOSER run, {runs}: the
+# root above it, {results}: a results folder (copies of the fixtures, claims.csv among them), {file}: a
+# plain file, {tmp}: a scratch folder (with an empty folder {tmp}/empty_runs).
 CASES = [
     # ----- reproduce train: names, numbers, types, camera, config groups
     (["train", "--task", "walker_fly", "--preset", "smoke"], 2, "unknown task 'walker_fly'"),
@@ -107,6 +108,18 @@ CASES = [
     (["plot", "fig3", "--from", "{results}", "--out", "{file}/figs"], 2, "cannot write to"),
     (["report", "--results", "{results}", "--out", "{file}/r/report.html"], 2, "cannot write to"),
     (["claims", "--profile", "huge"], 2, "invalid choice: 'huge'"),
+    # No finished run found (missing, empty or mistyped --runs, the wrong --profile) writes no claims table,
+    # nor does a table with fewer runs behind a claim than the claims.csv it replaces ({results} is hashed).
+    (["claims", "--runs", "{tmp}/no_runs", "--results", "{results}", "--figures", "{results}"], 2,
+     "{tmp}/no_runs is not a folder (looked for {tmp}/no_runs/*/*/small/*/seed*/eval.csv with a DONE beside it)"),
+    (["claims", "--runs", "{tmp}/empty_runs", "--results", "{results}", "--figures", "{results}"], 2,
+     "no finished run under {tmp}/empty_runs/: looked for {tmp}/empty_runs/*/*/small/*/seed*/eval.csv"),
+    (["claims", "--runs", "{run}", "--profile", "smoke", "--results", "{results}", "--figures", "{results}"], 2,
+     "no finished run under {run}/: looked for {run}/*/*/smoke/*/seed*/eval.csv"),
+    (["claims", "--runs", "{runs}", "--results", "{results}", "--figures", "{results}"], 2,
+     "no finished run under {runs}/: looked for {runs}/*/*/small/*/seed*/eval.csv"),
+    (["claims", "--runs", "{runs}", "--profile", "smoke", "--results", "{results}", "--figures", "{results}"], 2,
+     "fewer runs behind"),
     # ----- analyses and tools
     (["viewmap", "/nonexistent/run"], 2, "/nonexistent/run is not a directory; give a run directory"),
     (["viewmap", "{run}", "--distances", "1,12"], 2, "distance 12.0 not in [0.0, 10.0]"),
@@ -133,14 +146,15 @@ def place(tmp_path_factory):
     shutil.copytree(FIXTURES, results)
     (root / "a_file").write_text("not a folder\n")
     scratch = root / "scratch"
-    scratch.mkdir()
+    (scratch / "empty_runs").mkdir(parents=True)
     lines = (FIXTURES / "fig6.csv").read_text().splitlines()
     header = lines[0].split(",")
     keep = [i for i, c in enumerate(header) if not c.startswith("final_camera")]
     (scratch / "fig6_nofinal.csv").write_text("\n".join(",".join(row.split(",")[i] for i in keep) for row in lines) + "\n")
     (scratch / "garbage.csv").write_bytes(b"\x00\x01\xff not,a\ncsv\x00")
     before = {"run": _digest(run), "results": _digest(results)}
-    yield {"run": str(run), "results": str(results), "file": str(root / "a_file"), "tmp": str(scratch)}
+    yield {"run": str(run), "runs": str(root / "runs"), "results": str(results), "file": str(root / "a_file"),
+           "tmp": str(scratch)}
     assert {"run": _digest(run), "results": _digest(results)} == before, "a bad input changed the run or the results"
 
 

@@ -42,16 +42,17 @@ def _shifted(image: np.ndarray, dy: int, dx: int, pad: int) -> np.ndarray:
     return padded[:, pad + dy: pad + dy + h, pad + dx: pad + dx + w]
 
 
-def test_random_shift_is_a_replicate_padded_shift_within_bounds():
+@pytest.mark.parametrize("dtype", [np.float32, np.uint8])  # the agents shift uint8 frames, then scale
+def test_random_shift_is_a_replicate_padded_shift_within_bounds(dtype):
     pad, n = 4, 400
     rows_, cols_ = np.meshgrid(np.arange(12), np.arange(12), indexing="ij")
-    image = np.stack([rows_, cols_]).astype(np.float32)  # each pixel holds its own (row, col)
+    image = np.stack([rows_, cols_]).astype(dtype)  # each pixel holds its own (row, col)
     torch.manual_seed(0)
     out = random_shift(torch.as_tensor(image).expand(n, -1, -1, -1).contiguous(), pad).numpy()
     seen = set()
     for sample in out:
         # The centre pixel is never at a border, so it tells the shift.
-        dy, dx = int(sample[0, 6, 6] - 6), int(sample[1, 6, 6] - 6)
+        dy, dx = int(sample[0, 6, 6]) - 6, int(sample[1, 6, 6]) - 6
         assert -pad <= dy <= pad and -pad <= dx <= pad
         assert np.array_equal(sample, _shifted(image, dy, dx, pad))
         seen.add((dy, dx))

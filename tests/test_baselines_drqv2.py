@@ -157,6 +157,36 @@ def test_random_shift_equals_drqv2_bilinear_grid_sample_of_integer_shifts():
     assert len(set(zip(oy.tolist(), ox.tolist()))) > 1
 
 
+def test_shifting_uint8_then_scaling_is_the_shift_of_the_scaled_frames():
+    """The agents shift the uint8 frames and scale after (baselines/drq.py to_unit): for the same
+    draws, the frames the update sees are exactly those of shifting pixels / 255."""
+    from baselines.drq import to_unit
+
+    frames = torch.randint(0, 256, (16, 9, 20, 20), dtype=torch.uint8)
+    ours = to_unit(random_shift(frames, 4, generator=torch.Generator().manual_seed(7)))
+    theirs = random_shift(frames.float() / 255.0, 4, generator=torch.Generator().manual_seed(7))
+    assert ours.dtype == torch.float32 and torch.equal(ours, theirs)
+
+
+def test_drqv2_batch_is_the_shifted_frames_scaled(monkeypatch):
+    """At the call site: to_device hands the update uint8 shifts of the sampled stacks, in [0, 1]."""
+    import baselines.drqv2 as v2
+
+    frames = {"obs": np.random.default_rng(0).integers(0, 256, (8, 9, 20, 20), dtype=np.uint8),
+              "next_obs": np.random.default_rng(1).integers(0, 256, (8, 9, 20, 20), dtype=np.uint8),
+              "reward": np.ones(8, np.float32)}
+    agent = object.__new__(v2.DrqV2Agent)
+    agent._torch, agent.device = torch, torch.device("cpu")
+    agent.cfg = type("C", (), {"image_pad": 4})()
+    torch.manual_seed(3)
+    out = agent.to_device(frames)
+    torch.manual_seed(3)
+    for key in ("obs", "next_obs"):  # same global draws, same order
+        expected = random_shift(torch.as_tensor(frames[key]).float() / 255.0, 4)
+        assert torch.equal(out[key], expected), key
+    assert torch.equal(out["reward"], torch.ones(8))
+
+
 def test_drqv2_encoder_and_init_as_the_original():
     cfg = method_config("drqv2", "paper")
     agent = DrqV2Agent(cfg, 6, (3, 84, 84), 10, torch.device("cpu"), np.random.default_rng(0))

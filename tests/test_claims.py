@@ -142,20 +142,25 @@ def test_camera_claim_reads_the_final_camera(tmp_path: Path):
 
 
 def test_no_runs_at_all_every_claim_not_run_without_torch(tmp_path: Path):
+    """With no run, every claim is 'not run' and names its command; the command itself refuses to
+    write that table (tests/test_results_safety.py), and one finished run gives a table without torch."""
+    import pandas as pd
+
+    table = C.build_table(C.load_runs(tmp_path / "none"), tmp_path)
+    assert len(table) >= 12 and set(table["verdict"]) == {C.NOT_RUN}
+    assert table["command"].str.startswith(("reproduce", "bash")).all()
+    md = C.to_markdown(table, str(tmp_path / "none"), "small")
+    assert "Verdict rule." in md and md.count("**not run**") == len(table)
+    make_run(tmp_path / "runs", "moser", "walker_walk", 0, [1.0, 2.0])
     code = (
         "import sys; from reproduce.analyses.claims import main; "
-        f"rc = main(['--runs', {str(tmp_path / 'none')!r}, '--results', {str(tmp_path / 'res')!r}, "
+        f"rc = main(['--runs', {str(tmp_path / 'runs')!r}, '--results', {str(tmp_path / 'res')!r}, "
         f"'--figures', {str(tmp_path / 'fig')!r}]); "
         "assert 'torch' not in sys.modules and 'dm_control' not in sys.modules, 'imported torch'; sys.exit(rc)")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
-    import pandas as pd
-
-    table = pd.read_csv(tmp_path / "res" / "claims.csv")
-    assert len(table) >= 12 and set(table["verdict"]) == {C.NOT_RUN}
-    assert table["command"].str.startswith(("reproduce", "bash")).all()
-    md = (tmp_path / "fig" / "claims.md").read_text()
-    assert "Verdict rule." in md and md.count("**not run**") == len(table)
+    table = pd.read_csv(tmp_path / "res" / "claims.csv").set_index("claim")
+    assert table.at["fixed_camera", "runs"] == 1 and (tmp_path / "fig" / "claims.md").exists()
 
 
 def test_a_corrupt_eval_csv_is_one_error_line(tmp_path: Path, capsys):

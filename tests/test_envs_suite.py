@@ -114,6 +114,7 @@ def test_a_suite_task_gets_gymnasium_ids_on_request():
         env.close()
 
 
+@pytest.mark.slow  # 54 s of CI; the tests above build, step and render the suite tasks
 def test_three_suite_tasks_train_at_smoke(tmp_path):
     """`reproduce train --task X --preset smoke` on three domains (one 1000-step episode each, so the
     three fit in about a minute): seed steps, training updates and evaluations all run."""

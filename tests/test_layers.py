@@ -29,7 +29,7 @@ def test_layer_contracts_hold():
     done = subprocess.run([lint, "--config", str(ROOT / "pyproject.toml")], cwd=ROOT, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
-    assert "4 kept, 0 broken" in done.stdout
+    assert "5 kept, 0 broken" in done.stdout
 
 
 FIXTURE_MACHINE = json.loads((PREMOVE / "env.json").read_text())

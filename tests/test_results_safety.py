@@ -1,8 +1,9 @@
-"""Results only grow (docs/experiments.md, "Results"): collection never writes fewer runs than the file it
-replaces unless asked, refuses when it finds nothing, and writes files others can read."""
+"""Results only grow (docs/experiments.md, "Results"): collection and the claims table never write fewer
+runs than the file they replace unless asked, refuse when they find nothing, and write files others can read."""
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pandas as pd
@@ -85,3 +86,61 @@ def test_an_unreadable_run_keeps_its_rows_even_with_replace(tmp_path, capsys):
     frame = pd.read_csv(collect("fig3", RUNS, root=str(runs), out=str(out), replace=True))
     assert sorted(frame[frame.seed == 1]["return"]) == [3.0, 4.0, 5.0]
     assert "its previous rows" in capsys.readouterr().err
+
+
+def _claims_files(tmp_path: Path) -> tuple[Path, Path, dict[str, bytes]]:
+    """A results and a figures folder holding a claims table as `reproduce claims` wrote it from
+    two finished runs, and their bytes."""
+    from reproduce.analyses import claims as C
+
+    runs, results, figures = tmp_path / "runs", tmp_path / "results", tmp_path / "figures"
+    for seed in (0, 1):
+        run = runs / "moser" / "walker_walk" / "small" / "default" / f"seed{seed}"
+        run.mkdir(parents=True)
+        (run / "eval.csv").write_text("step,return\n0,1.0\n1000,2.0\n")
+        (run / "DONE").write_text("1000\n")
+    assert C.main(["--runs", str(runs), "--results", str(results), "--figures", str(figures)]) == 0
+    files = {str(p): p.read_bytes() for p in (results / "claims.csv", figures / "claims.md")}
+    return results, figures, files
+
+
+def _claims_refused(argv: list[str], files: dict[str, bytes], capsys) -> str:
+    """Run `reproduce claims ARGV`; assert exit 2, one stderr line, the tables byte-identical; the line."""
+    from reproduce.analyses import claims as C
+
+    capsys.readouterr()
+    assert C.main(argv) == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1, lines
+    assert {path: Path(path).read_bytes() for path in files} == files
+    return lines[0]
+
+
+def test_claims_with_no_finished_run_refuse_and_keep_the_tables_byte_identical(tmp_path, capsys):
+    results, figures, files = _claims_files(tmp_path)
+    out = ["--results", str(results), "--figures", str(figures)]
+    unfinished = tmp_path / "unfinished" / "moser" / "walker_walk" / "small" / "default" / "seed0"
+    unfinished.mkdir(parents=True)
+    (unfinished / "eval.csv").write_text("step,return\n0,1.0\n")
+    (tmp_path / "empty").mkdir()
+    for runs, profile, said in [(tmp_path / "typo", "small", "is not a folder"),
+                                (tmp_path / "empty", "small", "found none"),
+                                (tmp_path / "runs", "paper", "found none"),  # the runs are of profile small
+                                (tmp_path / "unfinished", "small", "found 1 unfinished")]:
+        line = _claims_refused(["--runs", str(runs), "--profile", profile, *out], files, capsys)
+        assert f"{runs}/*/*/{profile}/*/seed*/eval.csv" in line and said in line and "nothing written" in line
+
+
+def test_claims_never_write_fewer_runs_than_they_replace_unless_replace(tmp_path, capsys):
+    results, figures, files = _claims_files(tmp_path)
+    out = ["--results", str(results), "--figures", str(figures)]
+    fewer = tmp_path / "fewer"
+    shutil.copytree(tmp_path / "runs", fewer)
+    shutil.rmtree(fewer / "moser" / "walker_walk" / "small" / "default" / "seed1")
+    line = _claims_refused(["--runs", str(fewer), *out], files, capsys)
+    assert "fewer runs behind" in line and "fixed_camera 2 -> 1" in line and "--replace" in line
+    from reproduce.analyses import claims as C
+
+    assert C.main(["--runs", str(fewer), *out, "--replace"]) == 0
+    table = pd.read_csv(results / "claims.csv").set_index("claim")
+    assert table.at["fixed_camera", "runs"] == 1 and table.at["fixed_camera", "runs_root"] == str(fewer)

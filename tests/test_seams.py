@@ -142,7 +142,8 @@ def test_drq_agent_hands_sac_m_views_of_s_and_k_independent_views_of_s_prime(mon
     agent.train(1)
     assert len(seen["obs"]) == 2 and len(seen["next"]) == 3 and len(shifts) == 5  # M = 2 views of s, K = 3 of s'
     views = [*seen["obs"], *seen["next"]]
-    assert all(v is s for v, s in zip(views, shifts))  # the views SAC got are the shifted ones
+    # the views SAC got are the shifted frames, scaled to [0, 1] after the shift
+    assert all(s.dtype == torch.uint8 and torch.equal(v, s.float() / 255.0) for v, s in zip(views, shifts))
     # s and s' are the same pixels, so equal views would mean shared offsets: each view is its own draw.
     for i in range(5):
         for j in range(i + 1, 5):

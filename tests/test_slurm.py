@@ -150,6 +150,7 @@ def _eval_steps(path: Path) -> list[int]:
         return [int(float(r["step"])) for r in csv.DictReader(fh)]
 
 
+@pytest.mark.slow  # 65 s of CI; the --runs-per-job 2 requeue below keeps SLURM's requeue and resume there
 def test_slurm_sweep_requeues_a_timed_out_run_and_it_resumes(slurm: LocalSlurm, tmp_path: Path):
     cmd = [sys.executable, "-m", "reproduce", *SWEEP, "--backend", "slurm", "--cpus", "1", "--mem", "3",
            "--time", "20", "--poll-s", "2", "--no-progress"]

@@ -8,6 +8,8 @@ from their CSVs by one stated rule (RULE below; docs/claims.md; the statistics: 
 
 Runs are read from the run-directory layout <runs>/<method>/<task>/<profile>/<variant>/seed<k>
 (eval.csv, env.json, DONE). Writes results/claims.csv and paper_figures/claims.md (not with --next).
+Writes nothing when no finished run is found (an empty, missing or mistyped --runs), nor a table with
+fewer runs behind a claim than the claims.csv it replaces, unless --replace: a typo never replaces a result.
 Imports neither torch nor dm_control: the table is drawn from CSVs in seconds.
 """
 from __future__ import annotations
@@ -24,7 +26,8 @@ import pandas as pd
 from reproduce.analyses import verdicts as V
 from reproduce.analyses.rules import (CODES, FAILS, HOLDS, NOT_RUN, SHORT, UNSURE, Arm, Need, Verdict,  # noqa: F401
                                       aggregate_verdict, aim, combine, coverage, decided, fewest_seeds, improvement,
-                                      load_runs, per_seed, power_note, score_matrix, short, task_verdict, used_runs)
+                                      load_runs, no_finished_run, per_seed, power_note, score_matrix, short,
+                                      task_verdict, used_runs)
 from reproduce.experiments import DMC_TASKS, JACO_TASKS, PROFILES
 
 RULE = (
@@ -366,7 +369,26 @@ def to_markdown(table: pd.DataFrame, runs_root: str, profile: str) -> str:
     return "\n".join(lines)
 
 
+def fewer_runs(table: pd.DataFrame, previous: Path) -> str | None:
+    """Why `table` must not replace the claims table at `previous`, in one line: the claims it judges
+    from fewer runs than that file did; None when none does (or there is no readable previous file)."""
+    try:
+        old = pd.read_csv(previous, keep_default_na=False)
+        old_runs = dict(zip(old["claim"].astype(str), pd.to_numeric(old["runs"], errors="coerce")))
+    except (OSError, KeyError, ValueError, pd.errors.ParserError):  # no previous table of ours: nothing to lose
+        return None
+    lost = [f"{r.claim} {int(old_runs[r.claim])} -> {r.runs}" for r in table.itertuples()
+            if r.claim in old_runs and r.runs < old_runs[r.claim]]
+    if not lost:
+        return None
+    was = (f" (it was read from {old['runs_root'].iloc[0]}, profile {old['profile'].iloc[0]})"
+           if {"runs_root", "profile"} <= set(old) and len(old) else "")
+    return (f"fewer runs behind {len(lost)} claim(s) than in {previous}{was}: {', '.join(lost)}; nothing written. "
+            "Check --runs and --profile, or give --replace to write it anyway")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """`reproduce claims [--runs DIR] [--profile P] [--replace] [--next ...]`; returns an exit code."""
     p = argparse.ArgumentParser(prog="reproduce claims", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", default="results/evidence", help="root of the run directories (default results/evidence)")
@@ -381,6 +403,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-seeds", type=int, default=10, help="with --next: queue no comparison that needs more seeds a side")
     p.add_argument("--lane-root", default=None, help="with --next: the lanes' run directories ($EVIDENCE_RUNS, else "
                    "/root/moser-evidence), for the commands and Fig. 7's camera sources")
+    p.add_argument("--replace", action="store_true", help="write the table even where a claim has fewer runs "
+                   "behind it than in the claims.csv it replaces (runs removed on purpose)")
     p.add_argument("--bench", default="results/bench", help="with --next: the benchmarks the CPU hours come from")
     args = p.parse_args(argv)
     if args.write_queue and not args.next:
@@ -396,12 +420,19 @@ def main(argv: list[str] | None = None) -> int:
             return _next(args)
         check_writable(args.results, "--results")
         check_writable(args.figures, "--figures")
+        results, figures = Path(args.results), Path(args.figures)
         frame = load_runs(args.runs, args.profile)
-        table = build_table(frame, Path(args.results)).assign(runs_root=args.runs, profile=args.profile)
+        nothing = no_finished_run(frame, args.runs, args.profile)
+        if nothing:
+            kept = " and ".join(str(f) for f in (results / "claims.csv", figures / "claims.md") if f.exists())
+            raise ValueError(f"{nothing}; nothing written{f' ({kept} kept)' if kept else ''}. Check --runs and --profile")
+        table = build_table(frame, results).assign(runs_root=args.runs, profile=args.profile)
+        lost = None if args.replace else fewer_runs(table, results / "claims.csv")
+        if lost:
+            raise ValueError(lost)
     except (ValueError, OSError) as err:
         print(f"reproduce claims: error: {err}", file=sys.stderr)
         return 2
-    results, figures = Path(args.results), Path(args.figures)
     try:
         write_csv_atomic(table, results / "claims.csv")
         write_text_atomic(to_markdown(table, args.runs, args.profile), figures / "claims.md")

@@ -64,17 +64,19 @@ def run_specs(profile: str, seeds: int) -> dict[Key, object]:
     """Every run an experiment defines at `profile` for seeds 0..seeds-1, by Key (RunSpecs)."""
     from reproduce.experiments import EXPERIMENTS, plan
 
-    out = {}
+    out, built = {}, {}  # built: each run's config once, however many experiments plan it
     for name in EXPERIMENTS:
-        for r in plan(name, profile, seeds):  # an experiment without cells (Fig. 1) plans no trainer run
+        for r in plan(name, profile, seeds, built=built):  # an experiment without cells (Fig. 1) plans no trainer run
             out.setdefault((r.method, r.variant, r.task, r.seed), r)
     return out
 
 
 def _key_of(run_dir: str) -> Key:
     """The Key of a run directory <root>/<method>/<task>/<profile>/<variant>/seed<k>."""
-    method, task, _, variant, seed = Path(run_dir).parts[-5:]
-    return method, "" if variant == "default" else variant, task, int(seed[4:])
+    from harness.rundir import RunDir
+
+    key = RunDir(run_dir).layout()
+    return key.method, key.variant, key.task, key.seed
 
 
 def _progress(frame: pd.DataFrame) -> tuple[set[Key], dict[Key, int]]:

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 from pathlib import Path
 
@@ -30,11 +29,12 @@ class RescoreError(ValueError):
 
 def method_of(run_dir: Path, method: str | None) -> str:
     """The run's method: `method` if given, else the layout's <method>/<task>/<profile>/<variant>/seed<k>."""
+    from harness.rundir import RunDir
     from reproduce.registry import METHODS
 
     if method is None:
-        parts = run_dir.resolve().parts
-        method = parts[-5] if len(parts) >= 5 and parts[-1].startswith("seed") else None
+        key = RunDir(run_dir.resolve()).layout()
+        method = key.method if key is not None else None
         if method not in METHODS:
             raise RescoreError(f"{run_dir} is not laid out as <method>/<task>/<profile>/<variant>/seed<k>; "
                                f"name its method with --method ({', '.join(METHODS)})")
@@ -54,21 +54,22 @@ def rescore(run_dir: str | Path, method: str | None = None, protocols=("learned"
     from harness.checkpoint import CheckpointError, load_agent_state
     from harness.config import EVAL_CAMERAS, ConfigError, from_dict
     from harness.evaluation import evaluate
-    from harness.rundir import RunDir, atomic_write_csv, read_csv
+    from harness.rundir import RunDir, RunFileError, atomic_write_csv, read_csv
     from harness.trainer import evaluation_seeds, run_env
     from reproduce.registry import get_method, load
 
-    run_dir = Path(run_dir)
+    run_dir, rd = Path(run_dir), RunDir(run_dir)
     bad = [p for p in protocols if p not in EVAL_CAMERAS]
     if bad:
         raise RescoreError(f"unknown protocol {bad[0]!r}; valid: {', '.join(EVAL_CAMERAS)}")
-    if not (run_dir / RunDir.CONFIG).exists():
+    if not (rd / RunDir.CONFIG).exists():
         raise RescoreError(f"{run_dir} is not a run directory (no config.json); give one made by `reproduce train`")
     spec = get_method(method_of(run_dir, method))
     try:
-        cfg = from_dict(json.loads((run_dir / RunDir.CONFIG).read_text()), load(spec.config))
+        cfg = from_dict(rd.config(), load(spec.config))
         state, counters = load_agent_state(run_dir)
-    except (ConfigError, CheckpointError, json.JSONDecodeError) as err:
+        own_rows = rd.rows(RunDir.EVAL, ("step", "return"))
+    except (ConfigError, CheckpointError, RunFileError) as err:
         raise RescoreError(f"{run_dir}: {err}") from None
     evals = int(counters.get("evals", 0))
     if evals < 1:
@@ -77,7 +78,7 @@ def rescore(run_dir: str | Path, method: str | None = None, protocols=("learned"
     seeds = evaluation_seeds(cfg, evals - 1, episodes)
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    own = {int(r["step"]): r["return"] for r in read_csv(run_dir / RunDir.EVAL)} if (run_dir / RunDir.EVAL).exists() else {}
+    own = {} if own_rows is None else {int(st): float(r) for st, r in zip(own_rows["step"], own_rows["return"])}
     env = run_env(cfg, spec.env_variant, evaluation=True)
     rows = []
     try:

@@ -4,13 +4,13 @@ one. The claims themselves, and the command, are claims.py. Imports neither torc
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from harness.rundir import RunDir, scan
 from reproduce.analyses import verdicts as V
 
 HOLDS, FAILS, UNSURE, NOT_RUN = "holds", "does not hold", "not enough evidence", "not run"
@@ -66,30 +66,26 @@ class Verdict:
 
 
 # ----------------------------------------------------------------------------- reading runs
+RUN_GLOB = "*/*/{profile}/*/seed*/eval.csv"
+"""Where load_runs looks under the root: <method>/<task>/<profile>/<variant>/seed<k>/eval.csv."""
+
+
 def load_runs(root: str | Path, profile: str = "small") -> pd.DataFrame:
     """Every evaluation row of every run under `root` (the run-directory layout) at `profile`, with
     method, task, variant, seed, done and the learning-math version(s) it trained under."""
     frames = []
-    for path in sorted(Path(root).glob(f"*/*/{profile}/*/seed*/eval.csv")):
-        run = path.parent
-        method, task, _, variant, seed = run.relative_to(root).parts
-        try:
-            frame = pd.read_csv(path)
-        except (pd.errors.EmptyDataError, pd.errors.ParserError, OSError) as err:
-            raise ValueError(f"{path} cannot be read ({err}); fix or remove that run") from None
+    for run in scan(root, profile, holding=RunDir.EVAL):  # RUN_GLOB's directories, read through harness.rundir
+        path, key = run / RunDir.EVAL, run.layout()
+        frame = run.rows(RunDir.EVAL, numbers=())  # RunFileError, a ValueError naming the file, where unreadable
+        if frame is None:
+            raise ValueError(f"{path} cannot be read (it is empty); fix or remove that run")
         if frame.empty:
             continue
         if "return" not in frame or "step" not in frame:
             raise ValueError(f"{path} has no step/return columns; it is not a run's eval.csv")
-        env = {}
-        if (run / "env.json").exists():
-            try:
-                env = json.loads((run / "env.json").read_text())
-            except json.JSONDecodeError:
-                env = {}
+        env = run.environment() or {}
         versions = env.get("learning_math_history") or [env.get("learning_math", 1)]
-        frame = frame.assign(method=method, task=task, variant="" if variant == "default" else variant,
-                             seed=int(seed[4:]), done=(run / "DONE").exists(),
+        frame = frame.assign(method=key.method, task=key.task, variant=key.variant, seed=key.seed, done=run.is_done(),
                              math=",".join(str(v) for v in versions), run_dir=str(run))
         frames.append(frame)
     columns = ["method", "task", "variant", "seed", "step", "return", "final_camera_d", "final_camera_el", "done",
@@ -101,6 +97,19 @@ def load_runs(root: str | Path, profile: str = "small") -> pd.DataFrame:
         if col not in out:
             out[col] = np.nan
     return out[columns]
+
+
+def no_finished_run(frame: pd.DataFrame, root: str | Path, profile: str) -> str | None:
+    """Why `frame` (load_runs of `root` at `profile`) can judge nothing, in one line naming the folder
+    and the glob it was read with; None when it holds a finished run (DONE beside its eval.csv)."""
+    if len(frame) and frame["done"].any():
+        return None
+    where = f"{root}/{RUN_GLOB.format(profile=profile)}"
+    if not Path(root).is_dir():
+        return f"{root} is not a folder (looked for {where} with a DONE beside it)"
+    found = frame["run_dir"].nunique() if len(frame) else 0
+    return (f"no finished run under {root}/: looked for {where} with a DONE beside it"
+            + (f" and found {found} unfinished" if found else ", found none"))
 
 
 def per_seed(frame: pd.DataFrame, arm: Arm, task: str) -> pd.DataFrame:

@@ -14,7 +14,6 @@ import argparse
 import csv
 import dataclasses
 import io
-import json
 import math
 import sys
 import time
@@ -77,20 +76,18 @@ def run_name(run_dir: str | Path) -> str:
 def read_config(run_dir: str | Path):
     """The run's MoserConfig; ViewmapError for a missing directory, a non-run or a non-MOSER run."""
     from harness.config import ConfigError, from_dict
+    from harness.rundir import RunDir, RunFileError
     from moser.config import MoserConfig
 
-    run_dir = Path(run_dir)
-    if not run_dir.is_dir():
+    rd = RunDir(run_dir)
+    if not rd.path.is_dir():
         raise ViewmapError(f"{run_dir} is not a directory; give a run directory made by `reproduce train`")
-    path = run_dir / "config.json"
-    if not path.exists():
-        raise ViewmapError(f"{run_dir} is not a run directory (no config.json); "
-                           "`reproduce train --run-dir DIR` makes one")
+    path = rd / RunDir.CONFIG
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ViewmapError(f"{path} is not valid JSON ({err})") from None
-    if not isinstance(data, dict) or "model" not in data or "intrinsic" not in data:
+        data = rd.config()
+    except RunFileError as err:
+        raise ViewmapError(f"{err}; `reproduce train --run-dir DIR` makes one" if not path.exists() else str(err)) from None
+    if "model" not in data or "intrinsic" not in data:
         raise ViewmapError(f"{run_dir} is not a MOSER run: its config has no model/intrinsic groups (a baseline "
                            "without a view-conditional world model and intrinsic rewards); the viewmap needs a "
                            "`reproduce train --method moser` run")
@@ -143,13 +140,16 @@ def eval_episode_seed(run_dir: Path, cfg, step: int, evals: int | None) -> int |
     or else the checkpoint's evaluation count minus one. The seed matters beyond qpos/qvel: a reset
     also draws model-level settings (reacher's target position, Jaco's target rotation).
     """
-    from harness.rundir import read_csv
+    from harness.rundir import RunDir, RunFileError
     from harness.trainer import episode_seed
 
     index = None
-    path = run_dir / "eval.csv"
-    if path.exists():
-        steps = [int(float(r["step"])) for r in read_csv(path) if r.get("step") not in (None, "")]
+    try:
+        rows = RunDir(run_dir).rows(RunDir.EVAL, numbers=("step",))
+    except RunFileError as err:
+        raise ViewmapError(str(err)) from None
+    if rows is not None and "step" in rows.columns:
+        steps = [int(s) for s in rows["step"].dropna()]
         if step in steps:
             index = steps.index(step)
     if index is None and evals:

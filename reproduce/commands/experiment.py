@@ -20,13 +20,13 @@ under tmux, screen or nohup: reproduce/sweep/slurm.py.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from collections import defaultdict
 from dataclasses import replace
 from pathlib import Path
 
+from harness.rundir import scan
 from reproduce.experiments import EXPERIMENTS, PROFILES, ExperimentError, plan, reused_variants
 from reproduce.hooks import Request, collect_and_draw, hooks_of
 from reproduce.registry import ABLATIONS, PROFILES as PROFILE_COSTS
@@ -141,13 +141,14 @@ def run_jobs(jobs: list[Job], args, name: str) -> SweepReport:
                      progress=not args.no_progress)
 
 
-def sweep(experiment: str, jobs: list[Job], args, collect: tuple[str, ...] | None = None) -> int:
+def sweep(experiment: str, jobs: list[Job], args, collect: tuple[str, ...] | None = None, req: Request | None = None) -> int:
     """Dry-run or run the jobs, then collect and draw each experiment of `collect` (default: this
-    one) through its hooks (reproduce/hooks.py); exit code 0 when every job finished."""
+    one) through its hooks (reproduce/hooks.py); exit code 0 when every job finished. `req`: the
+    request the jobs were planned for (its configs are not built again), default one from `args`."""
     seeds = {dict(j.kwargs)["seed"] for j in jobs if "seed" in dict(j.kwargs)}
     title = f"{experiment}, profile {args.profile}, {len(seeds)} seed(s)"
     collect = collect or (experiment,)
-    req = Request.from_args(args)
+    req = Request.from_args(args) if req is None else req
     if args.collect_only:
         for name in collect:
             collect_and_draw(name, req)
@@ -162,7 +163,7 @@ def sweep(experiment: str, jobs: list[Job], args, collect: tuple[str, ...] | Non
         print(format_plan(title, jobs, [run_state(j) for j in jobs], args.bench, backend, args.runs_per_job))
         if experiment in EXPERIMENTS:
             for method, task, label, why in reused_variants(experiment, args.profile, args.tasks, getattr(args, "methods", None),
-                                                            args.backend == "local"):
+                                                            args.backend == "local", req.built):
                 print(f"  {method} {task} {label}: the default run, trained once ({why})")
         if args.profile in PROFILE_COSTS:
             print(f"profile {args.profile}: {PROFILE_COSTS[args.profile]}")
@@ -201,11 +202,12 @@ def main(argv: list[str] | None = None) -> int:
     selection_options(p)
     sweep_options(p)
     args = p.parse_args(argv[1:])
+    req = Request.from_args(args)
     try:
-        jobs = hooks_of(name).jobs(name, Request.from_args(args))
+        jobs = hooks_of(name).jobs(name, req)
     except ValueError as err:  # ExperimentError, ConfigError, a hook's own refusal
         return refuse(prog, err)
-    return sweep(name, jobs, args)
+    return sweep(name, jobs, args, req=req)
 
 
 def ablation_main(argv: list[str] | None = None) -> int:
@@ -269,15 +271,15 @@ def fig1_main(argv: list[str] | None = None) -> int:
 
 # ----------------------------------------------------------------------------- status
 def _scan(root: str) -> list[Job]:
-    """Every run directory under `root` (runs/<method>/<task>/<profile>/<variant>/seed<k>)."""
+    """Every run directory under `root` (runs/<method>/<task>/<profile>/<variant>/seed<k>: harness.rundir.scan)."""
     jobs = []
-    for cfg in sorted(Path(root).glob("*/*/*/*/seed*/config.json")):
+    for rd in scan(root):
         try:
-            budget = trained_env_steps(json.loads(cfg.read_text()))
+            budget = trained_env_steps(rd.config())
         except (OSError, ValueError):
             budget = 0
-        method, _, profile = cfg.parts[-6:-3]
-        jobs.append(Job(str(cfg.parent), "reproduce.sweep.jobs:train_run", budget=budget, method=method, profile=profile))
+        key = rd.layout()
+        jobs.append(Job(str(rd), "reproduce.sweep.jobs:train_run", budget=budget, method=key.method, profile=key.profile))
     return jobs
 
 

@@ -192,14 +192,15 @@ def run_one(run: Fig1Run, out: Path, *, keep_data: bool = False, log: Log = _log
     prof = get_profile(run.profile)
     vp = VIEWPOINTS_BY_NAME[run.viewpoint]
     config = {"run": asdict(run), "viewpoint": asdict(vp), "profile": json.loads(json.dumps(prof.to_dict()))}
-    rd.mkdir(parents=True, exist_ok=True)
-    cfg_path = rd / "config.json"
-    if cfg_path.exists():
-        saved = json.loads(cfg_path.read_text())
-        if saved != config:
-            raise ValueError(f"{rd} holds a run with another config (the preset or viewpoint changed); "
-                             f"delete that folder or pass another --out")
-    if res_path.exists():
+    from harness.rundir import RunDir
+
+    unit = RunDir(rd, done_file="result.json").create()
+    cfg_path = unit / RunDir.CONFIG
+    saved = unit.config(missing_ok=True)  # RunFileError (a ValueError naming the file) when unreadable
+    if saved is not None and saved != config:
+        raise ValueError(f"{rd} holds a run with another config (the preset or viewpoint changed); "
+                         f"delete that folder or pass another --out")
+    if unit.is_done():
         log(f"fig1 {run.viewpoint} seed {run.seed}: done, skipped")
         return json.loads(res_path.read_text())
 

@@ -1,5 +1,5 @@
 """One run at a glance: return curves, the camera parameters over training, and the camera path
-of the latest evaluation episode. Reads only train.csv, eval.csv and camera_path.csv.
+of the latest evaluation episode. Reads only train.csv, eval.csv and camera_path.csv (harness.rundir.RunDir).
 """
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
 
+from harness.rundir import RunDir, RunFileError  # noqa: E402
 from reproduce.figures.common import stable_metadata  # noqa: E402
 
 
@@ -18,29 +18,27 @@ class RunLogError(ValueError):
     """A run directory whose CSVs are missing or malformed."""
 
 
-def _read(path: Path, needed: tuple[str, ...]) -> pd.DataFrame:
-    if not path.exists():
-        raise RunLogError(f"{path} does not exist; is this a run directory?")
+def _read(rd: RunDir, name: str, needed: tuple[str, ...]):
+    """One of the run's CSVs (RunDir.rows), needed; RunLogError naming it when absent or malformed."""
     try:
-        frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise RunLogError(f"{path} is not a readable CSV: {err}") from None
-    missing = [c for c in needed if c not in frame.columns]
-    if missing:
-        raise RunLogError(f"{path} lacks columns {missing}")
-    for col in needed:
-        if not pd.api.types.is_numeric_dtype(frame[col]):
-            raise RunLogError(f"{path}: column {col!r} holds non-numbers")
+        frame = rd.rows(name, needed)
+    except RunFileError as err:
+        raise RunLogError(str(err)) from None
+    if frame is None:
+        what = "is empty" if (rd / name).exists() else "does not exist"
+        raise RunLogError(f"{rd / name} {what}; is this a run directory?")
     return frame
 
 
 def plot_run(run_dir: str | Path, out: str | Path, title: str | None = None) -> Path:
     """Draw the run summary of `run_dir` to `out` (PNG; a PDF is written beside it)."""
-    run_dir, out = Path(run_dir), Path(out)
-    train = _read(run_dir / "train.csv", ("step", "return", "camera_d", "camera_az", "camera_el"))
-    evals = _read(run_dir / "eval.csv", ("step", "return", "return_std"))
-    path = _read(run_dir / "camera_path.csv", ("t", "camera_d", "camera_az", "camera_el")) \
-        if (run_dir / "camera_path.csv").exists() else None
+    rd, out = RunDir(run_dir), Path(out)
+    train = _read(rd, RunDir.TRAIN, ("step", "return", "camera_d", "camera_az", "camera_el"))
+    evals = _read(rd, RunDir.EVAL, ("step", "return", "return_std"))
+    try:
+        path = rd.camera_path()
+    except RunFileError as err:
+        raise RunLogError(str(err)) from None
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
     ax = axes[0]

@@ -3,8 +3,8 @@
 `collect(experiment, runs)` reads each run's eval.csv (or train.csv for the experiments whose
 `source` is 'train': alpha, intrinsic) and writes results/<experiment>.csv with one row per run
 CSV row: experiment, method, label, variant, task, seed, profile, step, then the value columns.
-Figures and tables (reproduce/figures/draw.py) read only these files. Imports neither torch nor
-dm_control (harness.rundir does, so the atomic write here is its own).
+Figures and tables (reproduce/figures/draw.py) read only these files. Run directories are read
+through harness.rundir.RunDir (its `rows` and `config`). Imports neither torch nor dm_control.
 
 Error policy: a run with no CSV yet, or a CSV with a header and no rows, is skipped and listed
 in one log line (a sweep in progress is normal); a CSV that is present but unreadable or
@@ -22,6 +22,7 @@ from typing import Any
 
 import pandas as pd
 
+from harness.rundir import RunDir, RunFileError
 from reproduce.experiments import get_experiment
 from reproduce.registry import ABLATIONS, METHODS, RunSpec
 
@@ -58,39 +59,18 @@ def variant_label(method: str, variant: str = "") -> str:
     return f"{label} ({variant})"
 
 
-def read_run_csv(path: Path, source: str = "eval") -> pd.DataFrame | None:
-    """The kept columns of one run CSV, as floats; None when it has no rows yet.
-
-    Raises ResultsError naming `path` when the file cannot be parsed or is malformed.
-    """
-    if path.stat().st_size == 0:
-        return None
-    try:
-        frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as err:
-        raise ResultsError(f"{path} is not a readable CSV ({str(err).strip()}); fix or remove it and collect again") from None
-    missing = [c for c in REQUIRED if c not in frame.columns]
-    if missing:
-        raise ResultsError(f"{path} lacks the column(s) {missing} (has {list(frame.columns)[:8]}...); "
-                           f"is it a run's {source}.csv?")
-    if frame.empty:
-        return None
+def run_values(run_dir: str | Path | RunDir, source: str = "eval") -> pd.DataFrame | None:
+    """The kept columns (VALUE_COLUMNS[source]) of a run's <source>.csv, as floats, a column the run
+    lacks NaN; None when it has no rows yet. ResultsError naming the file when it is unreadable or
+    malformed (RunDir.rows, the one reader of run CSVs)."""
     keep = ["step", *VALUE_COLUMNS[source]]
-    out = pd.DataFrame(index=frame.index)
-    for col in keep:
-        if col not in frame.columns:
-            out[col] = float("nan")
-            continue
-        values = pd.to_numeric(frame[col], errors="coerce")
-        bad = values.isna() & frame[col].notna()
-        if bad.any():
-            row = int(bad.idxmax())
-            raise ResultsError(f"{path}: column {col!r} holds a non-number {frame[col][row]!r} "
-                               f"(data row {row + 1}); fix or remove the file")
-        out[col] = values.astype(float)
-    if out["step"].isna().any():
-        raise ResultsError(f"{path}: empty 'step' in data row {int(out['step'].isna().idxmax()) + 1}")
-    return out
+    try:
+        frame = RunDir(run_dir).rows(source, needed=REQUIRED, numbers=tuple(keep))
+    except RunFileError as err:
+        raise ResultsError(str(err)) from None
+    if frame is None or frame.empty:
+        return None
+    return frame.reindex(columns=keep)
 
 
 @dataclass(frozen=True)
@@ -107,16 +87,13 @@ class RunRecord:
 def read_run(run_dir: str | Path, method: str | None = None) -> RunRecord:
     """A run directory's config.json (as `method`'s config class when given) and its train.csv and
     eval.csv (empty frames before their first row); ResultsError naming the file that is missing or bad."""
-    import json
-
-    run_dir = Path(run_dir)
-    path = run_dir / "config.json"
-    if not path.exists():
-        raise ResultsError(f"{run_dir} is not a run directory (no config.json); `reproduce train --run-dir DIR` makes one")
+    rd = RunDir(run_dir)
     try:
-        config = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ResultsError(f"{path} is not valid JSON ({err}); the run's `reproduce train` command rewrites it") from None
+        config = rd.config()
+    except RunFileError as err:
+        make = ("`reproduce train --run-dir DIR` makes one" if not (rd / RunDir.CONFIG).exists()
+                else "the run's `reproduce train` command rewrites it")
+        raise ResultsError(f"{err}; {make}") from None
     if method is not None:
         from harness.config import from_dict
         from reproduce.registry import get_method, load
@@ -124,12 +101,12 @@ def read_run(run_dir: str | Path, method: str | None = None) -> RunRecord:
         config = from_dict(config, load(get_method(method).config))
     frames = {}
     for name in ("train", "eval"):
-        csv_path = run_dir / f"{name}.csv"
         try:
-            frames[name] = pd.read_csv(csv_path) if csv_path.exists() and csv_path.stat().st_size else pd.DataFrame()
-        except (pd.errors.ParserError, UnicodeDecodeError) as err:
-            raise ResultsError(f"{csv_path} is not a readable CSV ({str(err).strip()})") from None
-    return RunRecord(run_dir, config, frames["train"], frames["eval"])
+            frame = rd.rows(name, numbers=())
+        except RunFileError as err:
+            raise ResultsError(str(err)) from None
+        frames[name] = pd.DataFrame() if frame is None else frame
+    return RunRecord(rd.path, config, frames["train"], frames["eval"])
 
 
 def gather(experiment: str, runs: list[RunSpec], root: str = "runs"
@@ -141,7 +118,7 @@ def gather(experiment: str, runs: list[RunSpec], root: str = "runs"
     for run in dict.fromkeys(runs):
         path = Path(run.run_dir(root)) / f"{source}.csv"
         try:
-            frame = read_run_csv(path, source) if path.exists() else None
+            frame = run_values(run.run_dir(root), source)
         except ResultsError as err:  # one broken run must not cost the others (or its own old rows)
             unreadable[(run.method, run.shown_variant, run.task, run.seed, run.profile)] = str(err)
             continue

@@ -14,6 +14,7 @@ tell a running run from a stopped one. Importing this module imports neither tor
 """
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import multiprocessing.connection
 import os
@@ -25,9 +26,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from harness.config import check_env_variant, from_dict, to_dict, with_overrides
 from harness.envs.tasks import get_task
-from harness.rundir import LOCK, RunDir, RunState
-from reproduce.registry import RunSpec, load, method_config, run_method
+from harness.rundir import LOCK, RunDir, RunState, resolve_camera
+from reproduce.registry import FROM_RUN, RunSpec, get_method, load, method_config, run_config, run_method
 
 BUSY = 75  # worker exit code (EX_TEMPFAIL): another process holds the run's lock
 DEFAULT_ROOT = "runs"  # RunSpec.run_dir()'s default root, used in RunSpec.depends and camera.from_run
@@ -48,7 +50,7 @@ class Job:
     method: str = ""
     """Method and profile: the key of the benchmarks a dry run projects hours from."""
     profile: str = ""
-    done_file: str = "DONE"
+    done_file: str = RunDir.DONE
     label: str = ""
     """Short name for messages."""
     replay_rows: int = 0
@@ -84,19 +86,19 @@ def trained_env_steps(cfg) -> int:
 
 
 def train_job(run: RunSpec, root: str = DEFAULT_ROOT) -> Job:
-    """The job of one RunSpec: reproduce.registry.run_method on its method's config, in run.run_dir(root)."""
-    source = "camera.from_run="
-    overrides = tuple(source + _reroot(o[len(source):], root) if o.startswith(source) else o for o in run.overrides)
+    """The job of one RunSpec: reproduce.registry.run_method on its method's config, in run.run_dir(root).
+    The config is the one its plan built (RunSpec.config; built here for a RunSpec made by hand), and
+    it travels with the job to the worker as JSON."""
+    overrides = tuple(FROM_RUN + _reroot(o[len(FROM_RUN):], root) if o.startswith(FROM_RUN) else o for o in run.overrides)
     # camera.from_run is resolved when the run starts (its source may not be finished yet); the
     # budget does not depend on it.
-    planned = [o for o in overrides if not o.startswith(source)]
-    cfg = method_config(run.method, run.profile, planned, task=run.task, seed=run.seed)
+    cfg = run_config(run)
     budget = trained_env_steps(cfg)
     kwargs = dict(method=run.method, task=run.task, seed=run.seed, profile=run.profile, overrides=overrides,
-                  run_dir=run.run_dir(root))
+                  run_dir=run.run_dir(root), config=json.dumps(to_dict(cfg), sort_keys=True))
     label = f"{run.method}/{run.task}/{run.variant or 'default'}/seed{run.seed}"
     return Job(run.run_dir(root), "reproduce.sweep.jobs:train_run", tuple(kwargs.items()),
-               tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, "DONE", label,
+               tuple(_reroot(d, root) for d in run.depends), budget, run.method, run.profile, RunDir.DONE, label,
                get_task(cfg.task).replay_capacity(cfg), evaluation_env_steps(cfg, budget), cfg.seed_env_steps)
 
 
@@ -115,10 +117,18 @@ def evaluation_env_steps(cfg, budget: int) -> int:
 
 
 def train_run(method: str, task: str, seed: int, profile: str, overrides: tuple[str, ...], run_dir: str,
-              threads: int = 0) -> None:
-    """Worker target of a RunSpec job: build the method's config and train (or resume) the run."""
+              threads: int = 0, config: str = "") -> None:
+    """Worker target of a RunSpec job: train (or resume) the run on the config its job carries
+    (`config`, JSON), with camera.from_run resolved now and the worker's threads; a job without one
+    (queued before configs travelled with their jobs) builds it from the method's presets."""
     extra = [f"threads={threads}"] if threads else []  # a resumable change (harness.config.RESUMABLE_CHANGES)
-    cfg = method_config(method, profile, [*overrides, *extra], task=task, seed=seed)
+    if not config:
+        cfg = method_config(method, profile, [*overrides, *extra], task=task, seed=seed)
+    else:
+        spec = get_method(method)
+        at_start = [o for o in overrides if o.startswith(FROM_RUN)] + extra
+        cfg = resolve_camera(with_overrides(from_dict(json.loads(config), load(spec.config)), at_start))
+        check_env_variant(cfg, spec.env_variant)
     run_method(method, cfg, run_dir)
 
 

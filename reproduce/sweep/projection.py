@@ -49,12 +49,13 @@ PUBLISHED_GPU = PublishedReference(
 @functools.lru_cache(maxsize=1)
 def paper_env_steps() -> int:
     """Env steps of the paper's experiments at `paper` with 4 seeds (each run once): what
-    PUBLISHED_GPU's hours are spread over. Fig. 1's MINE runs are not trainer runs and not counted."""
-    from reproduce.experiments import EXPERIMENTS, paper_experiments, plan
+    PUBLISHED_GPU's hours are spread over. The trainer runs are their plans' (their cells'); an
+    experiment of other work (Fig. 1's MINE pipeline, its own hooks) has no cells and plans none."""
+    from reproduce.experiments import paper_experiments, plan
     from reproduce.sweep.jobs import train_job
 
-    runs = {r.run_dir(): r for name in paper_experiments() if EXPERIMENTS[name].kind == "runs"
-            for r in plan(name, "paper", 4, here=False)}
+    built: dict = {}  # each run's config once, however many experiments plan it
+    runs = {r.run_dir(): r for name in paper_experiments() for r in plan(name, "paper", 4, here=False, built=built)}
     return sum(train_job(r).budget for r in runs.values())
 
 
