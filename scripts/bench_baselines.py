@@ -9,6 +9,7 @@ Saves results/bench/baselines.json.
     python scripts/bench_baselines.py [--presets small paper] [--methods moser drq] [--updates 3] [--steps 200]
     python scripts/bench_baselines.py --methods drq --precisions fp32 bf16   # both arithmetics side by side
     python scripts/bench_baselines.py --device cuda --presets paper          # -> baselines_cuda.json (GPU hours)
+    python scripts/bench_baselines.py --presets small --methods moser drqv2 --threads 1 --merge  # re-measure some rows
 """
 from __future__ import annotations
 
@@ -72,6 +73,7 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--precisions", nargs="+", default=["auto"], choices=["auto", "fp32", "bf16"])
+    p.add_argument("--merge", action="store_true", help="replace only the measured rows of an existing --out, keep the rest")
     p.add_argument("--device", default="cpu", help="where the updates run: cpu or cuda (rendering stays on the CPU)")
     p.add_argument("--out", default=None, help="default results/bench/baselines.json (cpu), baselines_cuda.json (cuda)")
     args = p.parse_args()
@@ -117,6 +119,16 @@ def main() -> None:
     from harness.precision import machine_info
 
     meta = {**machine_info(), "load_avg": os.getloadavg(), "time": time.strftime("%Y-%m-%d %H:%M")}
+    if args.merge and out.exists():
+        # the rows measured now replace the file's rows of the same method, preset, precision and
+        # task; every other row stays, each carrying the machine and load it was measured under
+        old = json.loads(out.read_text())
+        for row in old["results"]:
+            row.setdefault("measured", old["meta"])
+        now = {(r["method"], r["preset"], r["precision"], r["task"]) for r in results}
+        kept = [r for r in old["results"] if (r["method"], r["preset"], r["precision"], r["task"]) not in now]
+        results = kept + [{**r, "measured": meta} for r in results]
+        meta = {**meta, "merged": "rows carry their own 'measured'; see each row"}
     out.write_text(json.dumps({"meta": meta, "results": results}, indent=2) + "\n")
     print(f"wrote {out}")
 
