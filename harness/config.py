@@ -288,6 +288,12 @@ def build_config(cls: type, presets: dict[str, dict[str, Any]], preset: str = "p
     if preset not in presets:
         raise ConfigError(f"unknown preset {preset!r}; valid: {', '.join(presets)}")
     cfg = _merge(cls(), presets[preset])
+    if isinstance(overrides, tuple):
+        overrides = list(overrides)
+    if overrides is not None and not isinstance(overrides, (list, dict)):
+        raise ConfigError(f"overrides must be a list of 'key=value' strings (or a nested dict); got "
+                          f"{type(overrides).__name__} {overrides!r}: write [{overrides!r}]" if isinstance(overrides, str)
+                          else f"overrides must be a list of 'key=value' strings (or a nested dict); got {type(overrides).__name__}")
     if overrides:
         cfg = _merge(cfg, parse_overrides(overrides) if isinstance(overrides, list) else overrides)
     if top:

@@ -71,7 +71,7 @@ CASES = [
     (["rescore", "{run}", "--episodes", "0"], 2, "--episodes must be in 1..1000"),
     # ----- experiments (sweeps)
     (["fig9"], 2, "unknown command 'fig9'"),
-    (["fig3", "--profile", "huge", "--dry-run"], 2, "unknown profile 'huge'"),
+    (["fig3", "--profile", "huge", "--dry-run"], 2, "invalid choice: 'huge' (choose from 'smoke', 'small', 'paper')"),
     (["fig3", "--tasks", "walker_run", "--dry-run"], 2, "unknown task 'walker_run'"),
     (["fig3", "--methods", "dreamer", "--dry-run"], 2, "unknown method 'dreamer'"),
     (["fig3", "--methods", "drq", "--dry-run"], 2, "method 'drq' is not part of fig3"),
@@ -96,7 +96,7 @@ CASES = [
     (["paper", "--profile", "smoke", "--dry-run", "--bench", "{tmp}/no_bench"], 2, "is not a folder; give the folder of benchmark"),
     (["report", "--results", "{tmp}/no_results", "--out", "{tmp}/r/report.html"], 2, "--results {tmp}/no_results is not a folder"),
     (["status", "fig9"], 2, "unknown experiment 'fig9'"),
-    (["status", "fig3", "--profile", "huge"], 2, "unknown profile 'huge'"),
+    (["status", "fig3", "--profile", "huge"], 2, "invalid choice: 'huge'"),
     # ----- plot, report, claims: the CSVs are checked
     (["plot", "fig9", "--from", "{results}"], 2, "unknown experiment 'fig9'"),
     (["plot", "fig3", "--from", "/nonexistent.csv"], 2, "does not exist"),
@@ -126,6 +126,8 @@ CASES = [
     (["viewmap", "{run}", "--steps", "600"], 2, "--steps must be in [1, 501]"),
     (["viewmap", "{run}", "--out", "{file}/vm"], 2, "cannot write to"),
     (["views", "--tasks", "foo"], 2, "unknown task 'foo'"),
+    (["views", "--tasks", "walker_walk", "--size", "100000"], 2, "image size 100000 is above 8192 px"),
+    (["paper", "--profile", "nope"], 2, "invalid choice: 'nope' (choose from 'smoke', 'small', 'paper')"),
     (["mine", "/nonexistent.npz"], 2, "nonexistent.npz"),
     (["fig1", "--profile", "huge"], 2, "invalid choice: 'huge'"),
     (["list", "--bogus"], 2, "unrecognized arguments: --bogus"),
@@ -177,3 +179,18 @@ def test_bad_input_is_one_line_and_changes_nothing(place, argv, code, text, caps
     assert lines, f"no message for {argv}"
     assert len(lines) == 1, f"{len(lines)} lines for {argv}:\n{err}"
     assert text.format(**place) in lines[0], err
+
+
+@pytest.mark.parametrize("call, error, text", [
+    (lambda: __import__("reproduce.registry", fromlist=["x"]).method_config("drq", "smoke", "lr=1"),
+     "ConfigError", "overrides must be a list of 'key=value' strings"),
+    (lambda: __import__("harness.envs", fromlist=["x"]).make_env("walker_walk", variant="nope"),
+     "ValueError", "'active', 'fixed', 'multiview', 'fovea'"),
+    (lambda: __import__("reproduce.figures.draw", fromlist=["x"]).draw("fig3", __import__("pandas").DataFrame()),
+     "PlotError", "the results frame of 'fig3' has no rows"),
+], ids=["method_config-string", "make_env-variant", "draw-empty"])
+def test_python_bad_input_is_one_named_error(call, error, text):
+    """From Python too: the error's type and message name the problem (not a bare KeyError or AttributeError)."""
+    with pytest.raises(Exception) as caught:
+        call()
+    assert type(caught.value).__name__ == error and text in str(caught.value), repr(caught.value)

@@ -179,7 +179,7 @@ def test_a_run_trained_elsewhere_is_left_alone(tmp_path: Path):
 
 @pytest.mark.parametrize("argv, message", [
     (["fig9"], "experiments: fig3, fig4"),
-    (["fig3", "--profile", "huge"], "unknown profile 'huge'; valid: smoke, small, paper"),
+    (["fig3", "--profile", "huge"], "invalid choice: 'huge' (choose from 'smoke', 'small', 'paper')"),
     (["fig3", "--tasks", "walker_run"], "unknown task 'walker_run'; valid: cheetah_run"),
     (["fig3", "--methods", "dreamer"], "unknown method 'dreamer'; valid: moser"),
     (["fig3", "--methods", "drq"], "method 'drq' is not part of fig3; its methods: moser, sugarl"),
@@ -189,7 +189,11 @@ def test_a_run_trained_elsewhere_is_left_alone(tmp_path: Path):
     (["status", "fig9"], "unknown experiment 'fig9'"),
 ])
 def test_bad_input_is_refused_with_the_valid_names(argv, message, capsys):
-    assert cli.main(argv) == 2
+    try:
+        code = cli.main(argv)
+    except SystemExit as stop:  # argparse's own refusal (an invalid choice) exits from within parse_args
+        code = stop.code
+    assert code == 2
     assert message in capsys.readouterr().err
 
 

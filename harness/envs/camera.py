@@ -19,6 +19,10 @@ from harness.envs.tasks import Bounds, Pose, check_pose, check_scale
 
 OUT_OF_BOUNDS_MODES = ("reset", "clip")
 RENDER_QUALITIES = ("paper", "paper-1k", "fast")
+MAX_FRAME_SIZE = 8192
+"""Largest frame side asked of the renderer: offscreen framebuffers stop at 8192-16384 px on most GL
+implementations, and a larger request fails inside GL with a message that reads like a MUJOCO_GL
+problem (a 100000 px request does on this machine's EGL)."""
 PAPER_1K_SHADOW = 1024
 """Shadow-map side (texels) of "paper-1k"; the DMC models ask for 2048, Jaco for 4096."""
 
@@ -164,6 +168,9 @@ class FrameRenderer:
             raise ValueError(f"render_quality must be one of {RENDER_QUALITIES}; got {quality!r}")
         if not isinstance(size, (int, np.integer)) or size < 1:
             raise ValueError(f"image size must be a positive int; got {size!r}")
+        if size > MAX_FRAME_SIZE:
+            raise ValueError(f"image size {size} is above {MAX_FRAME_SIZE} px, where offscreen GL framebuffers "
+                             "stop on most renderers; ask for a smaller frame")
         # The offscreen buffer must hold the frame; growing it only affects offscreen rendering.
         model.vis.global_.offwidth = max(model.vis.global_.offwidth, int(size))
         model.vis.global_.offheight = max(model.vis.global_.offheight, int(size))

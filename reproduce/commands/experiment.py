@@ -55,7 +55,8 @@ def at_least(low: float, kind=int):
 def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_default: str | None = "smoke",
                       tasks: bool = True) -> None:
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
-    p.add_argument("--profile", "--preset", dest="profile", default=profile_default, help=f"one of {', '.join(PROFILES)} (default {profile_default})")
+    p.add_argument("--profile", "--preset", dest="profile", default=profile_default, choices=PROFILES,
+                   help=f"one of {', '.join(PROFILES)} (default {profile_default})")
     p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
     if tasks:
         p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")

@@ -49,6 +49,9 @@ def draw(name: str, frame: pd.DataFrame, out: str | Path = "paper_figures", opts
     drawn = drawers()
     if name not in drawn:
         raise PlotError(f"no figure or table is drawn for experiment {name!r}; drawn: {', '.join(drawn)}")
+    if frame.empty:
+        raise PlotError(f"the results frame of {name!r} has no rows; give the frame `reproduce {name} "
+                        f"--collect-only` writes (results/{name}.csv)")
     return load(drawn[name])(canonical_order(frame), Path(out), opts or Options())
 
 
