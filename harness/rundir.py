@@ -446,6 +446,13 @@ class RunDir:
         if old is None:
             return
         new = to_dict(cfg)
+        foreign = sorted(set(old) - set(new))
+        if foreign:  # options this config class does not have: another method's run, not a changed setting
+            key = self.layout()
+            whose = f" ({key.method}'s, by its place in the layout)" if key else ""
+            raise ConfigMismatchError(
+                f"{self.path} holds a run of another method{whose}: its config has {', '.join(foreign[:6])}, "
+                f"which {type(cfg).__name__} has not. Use a new run directory, or name that method")
         added = type(cfg).added_options()
         diffs = [k for k in config_diff(old, new) if k not in RESUMABLE_CHANGES
                  and not (dotted(old, k) == "<missing>" and k in added and dotted(new, k) == added[k])]

@@ -300,6 +300,7 @@ MUTANTS: list[M] = [
     # --- the DrQ family's shift on uint8 (issue 33) and the camera course (issue 32)
     M("shift_axes_swapped", "baselines/drq.py", "out[i] = padded[i, :, y:y + h, x:x + w]", "out[i] = padded[i, :, x:x + h, y:y + w]", "tests/test_baselines_drqv2.py::test_random_shift_equals_drqv2_bilinear_grid_sample_of_integer_shifts tests/test_baselines_drq.py::test_random_shift_is_a_replicate_padded_shift_within_bounds", "the CPU shift crops at (dx, dy), not (dy, dx)"),
     M("unit_scale_dropped", "baselines/drq.py", "return pixels.float().div_(255.0)", "return pixels.float()", "tests/test_baselines_drqv2.py::test_drqv2_batch_is_the_shifted_frames_scaled tests/test_seams.py::test_drq_agent_hands_sac_m_views_of_s_and_k_independent_views_of_s_prime", "the shifted uint8 frames reach the update unscaled (0-255)"),
+    M("another_method_diffed", "harness/rundir.py", "        if foreign:  # options this config class", "        if False:  # options this config class", "tests/test_run_reader.py::test_a_run_of_another_method_is_named_not_diffed", "a run of another method is answered with a list of differing fields"),
     M("course_bin_edges", "reproduce/analyses/camera_course.py", "if end - width < float(r[\"step\"]) <= end]", "if end - width <= float(r[\"step\"]) < end]", "tests/test_camera_course.py", "a train row at a bin's end counted in the next bin"),
 ]
 

@@ -127,6 +127,7 @@ CASES = [
     (["viewmap", "{run}", "--out", "{file}/vm"], 2, "cannot write to"),
     (["views", "--tasks", "foo"], 2, "unknown task 'foo'"),
     (["views", "--tasks", "walker_walk", "--size", "100000"], 2, "image size 100000 is above 8192 px"),
+    (["train", "--method", "drq", "--preset", "smoke", "--run-dir", "{run}"], 3, "holds a run of another method (moser's"),
     (["paper", "--profile", "nope"], 2, "invalid choice: 'nope' (choose from 'smoke', 'small', 'paper')"),
     (["mine", "/nonexistent.npz"], 2, "nonexistent.npz"),
     (["fig1", "--profile", "huge"], 2, "invalid choice: 'huge'"),

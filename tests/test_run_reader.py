@@ -158,3 +158,26 @@ def test_each_runs_config_is_built_once_from_plan_to_worker(tmp_path: Path, monk
         assert cfg == method_config(job["method"], job["profile"], [*job["overrides"], "threads=1"], task=job["task"],
                                     seed=job["seed"]), job["run_dir"]
     assert {cfg.camera.pose for _, cfg in trained if cfg.camera.from_run} == {(1.75, 93.5, -52.25)}
+
+
+def test_a_run_of_another_method_is_named_not_diffed(tmp_path: Path):
+    """Resuming MOSER's run with DrQ's config: one message that says it is another method's run,
+    not a list of every differing field."""
+    import json
+
+    from harness.rundir import ConfigMismatchError, RunDir
+    from moser.config import make_config
+    from reproduce.registry import method_config
+
+    run = tmp_path / "moser" / "walker_walk" / "smoke" / "default" / "seed0"
+    run.mkdir(parents=True)
+    from harness.config import to_dict
+
+    (run / "config.json").write_text(json.dumps(to_dict(make_config("smoke"))))
+    (run / "checkpoint.pt").write_bytes(b"trained")
+    with pytest.raises(ConfigMismatchError) as caught:
+        RunDir(run).check_config(method_config("drq", "smoke"))
+    message = str(caught.value)
+    assert "holds a run of another method (moser's, by its place in the layout)" in message
+    assert "intrinsic" in message and "DrqConfig has not" in message
+    RunDir(run).check_config(make_config("smoke"))  # its own method's config still resumes
