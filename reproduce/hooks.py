@@ -100,8 +100,11 @@ class TrainerRuns:
             raise ResultsError(f"none of the {len(runs)} runs of {name} has logged an evaluation under {req.runs}/ (e.g. "
                                f"{runs[0].run_dir(req.runs) if runs else req.runs}); nothing written"
                                f"{f', {kept} is kept' if kept.exists() else ''}. Check --runs and --profile")
-        path = collect(name, taken, root=req.runs, out=req.results, replace=req.replace)
-        print(f"[sweep] {len(taken)} runs collected into {path} ({len(done)} finished)")
+        report: dict = {}
+        path = collect(name, taken, root=req.runs, out=req.results, replace=req.replace, report=report)
+        bad = len(report["unreadable"]) + len(report["skipped"])
+        print(f"[sweep] {len(taken) - bad} of {len(taken)} runs collected into {path} ({len(done)} finished)"
+              + (f"; {bad} not collected (named above): fix or remove their files and collect again" if bad else ""))
         failed = [r.run_dir(req.runs) for r in taken if r not in done and RunDir(r.run_dir(req.runs)).failure() is not None]
         partial = [r.run_dir(req.runs) for r in taken if r not in done and r.run_dir(req.runs) not in failed]
         if partial:  # their last evaluation is where they stand, not the budget's final return

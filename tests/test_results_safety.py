@@ -144,3 +144,22 @@ def test_claims_never_write_fewer_runs_than_they_replace_unless_replace(tmp_path
     assert C.main(["--runs", str(fewer), *out, "--replace"]) == 0
     table = pd.read_csv(results / "claims.csv").set_index("claim")
     assert table.at["fixed_camera", "runs"] == 1 and table.at["fixed_camera", "runs_root"] == str(fewer)
+
+
+def test_a_sweep_with_one_unreadable_eval_csv_says_how_many_it_collected(tmp_path, capsys, monkeypatch):
+    """Two finished runs, one eval.csv broken: the summary says 1 of 2, not '2 runs collected'."""
+    import shutil
+
+    from reproduce import cli
+
+    source = Path(__file__).resolve().parents[1] / "results/evidence/moser/walker_walk/small/default/seed0"
+    runs = tmp_path / "runs/moser/walker_walk/small/default"
+    for seed in (0, 1):
+        shutil.copytree(source, runs / f"seed{seed}", ignore=shutil.ignore_patterns("log.txt", "camera_path.csv"))
+    (runs / "seed1/eval.csv").write_text("step,return\n0,abc\n")
+    monkeypatch.chdir(tmp_path)
+    cli.main(["fig3", "--profile", "small", "--collect-only", "--runs", "runs", "--tasks", "walker_walk",
+              "--methods", "moser", "--no-progress"])
+    out = capsys.readouterr()
+    assert "[sweep] 1 of 2 runs collected" in out.out + out.err
+    assert "1 not collected (named above)" in out.out + out.err

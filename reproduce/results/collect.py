@@ -204,16 +204,20 @@ def write_csv_atomic(frame: pd.DataFrame, path: Path) -> None:
     write_text_atomic(frame.to_csv(index=False), path)
 
 
-def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results", replace: bool = False) -> Path:
+def collect(experiment: str, runs: list[RunSpec], root: str = "runs", out: str = "results", replace: bool = False,
+            report: dict | None = None) -> Path:
     """Gather `runs`' CSVs into <out>/<experiment>.csv (atomically) and return its path.
 
     Runs without a CSV (or with a header only) are skipped and named in one line on stderr. A run
     whose CSV cannot be read is named too, and the rows the previous <experiment>.csv held for it
     are kept: results never shrink because one file broke. With no run to collect at all, nothing
     is written (ResultsError naming the folder). Rows of the previous file for runs not gathered now
-    are kept unless `replace`: an empty or mistyped --runs never replaces a result.
+    are kept unless `replace`: an empty or mistyped --runs never replaces a result. `report`, when
+    given, receives 'unreadable' (why, per run whose CSV could not be read) and 'skipped'.
     """
     tidy, skipped, unreadable = gather(experiment, runs, root)
+    if report is not None:
+        report.update(unreadable=list(unreadable.values()), skipped=list(skipped))
     path = Path(out) / f"{experiment}.csv"
     if tidy.empty and not unreadable:
         source = get_experiment(experiment).source
