@@ -290,10 +290,9 @@ def build_config(cls: type, presets: dict[str, dict[str, Any]], preset: str = "p
     cfg = _merge(cls(), presets[preset])
     if isinstance(overrides, tuple):
         overrides = list(overrides)
-    if overrides is not None and not isinstance(overrides, (list, dict)):
-        raise ConfigError(f"overrides must be a list of 'key=value' strings (or a nested dict); got "
-                          f"{type(overrides).__name__} {overrides!r}: write [{overrides!r}]" if isinstance(overrides, str)
-                          else f"overrides must be a list of 'key=value' strings (or a nested dict); got {type(overrides).__name__}")
+    elif overrides is not None and not isinstance(overrides, (list, dict)):
+        got = f"str {overrides!r}: write [{overrides!r}]" if isinstance(overrides, str) else type(overrides).__name__
+        raise ConfigError(f"overrides must be a list of 'key=value' strings (or a nested dict); got {got}")
     if overrides:
         cfg = _merge(cfg, parse_overrides(overrides) if isinstance(overrides, list) else overrides)
     if top:

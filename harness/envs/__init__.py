@@ -83,10 +83,9 @@ def make_env(task: str, variant: str = "active", seed: int = 0, *,
 
     spec = get_task(task)
     # Cheap checks first, so a typo fails before dm_control loads.
-    from harness.envs.registration import VARIANTS
+    from harness.envs.registration import check_variant
 
-    if variant not in VARIANTS:
-        raise ValueError(f"variant must be one of {VARIANTS}; got {variant!r}")
+    check_variant(variant)
     if render_quality not in RENDER_QUALITIES:
         raise ValueError(f"render_quality must be one of {RENDER_QUALITIES}; got {render_quality!r}")
     if out_of_bounds not in OUT_OF_BOUNDS_MODES:

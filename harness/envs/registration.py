@@ -19,10 +19,15 @@ VARIANTS = ("active", "fixed", "multiview", "fovea")
 VERSION = 0
 
 
-def env_id(task: str, variant: str) -> str:
-    """The gymnasium id of (task, variant): walker_walk, active -> 'moser/WalkerWalk-active-v0'."""
+def check_variant(variant: str) -> None:
+    """ValueError naming every env variant (fovea included) unless `variant` is one."""
     if variant not in VARIANTS:
         raise ValueError(f"variant must be one of {VARIANTS}; got {variant!r}")
+
+
+def env_id(task: str, variant: str) -> str:
+    """The gymnasium id of (task, variant): walker_walk, active -> 'moser/WalkerWalk-active-v0'."""
+    check_variant(variant)
     camel = "".join(part[:1].upper() + part[1:] for part in task.split("_"))
     return f"{NAMESPACE}/{camel}-{variant}-v{VERSION}"
 
