@@ -177,6 +177,12 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
                    cells=(Cell(("moser",), ("walker_walk",), (DEFAULT, ("fp32", ("precision=fp32",)))),),
                    drawer="reproduce.figures.curves:comparison",
                    paper="No counterpart: the paper does not say which arithmetic it trained in. The harness's check that bf16 learns as fp32 does (docs/moser.md, Speed)."),
+    ExperimentSpec("sugarl_inverse", "harness (docs/baselines.md, SUGARL)",
+                   "SUGARL's inverse-model loss beside the motor actions' variance (the loss of predicting their mean): "
+                   "below it, the inverse model learns", cells=(Cell(("sugarl",), DMC_TASKS),), source="train",
+                   columns=("inverse_loss", "motor_action_var"), drawer="reproduce.figures.curves:inverse_model",
+                   paper="No counterpart: the check that the rebuilt SUGARL's inverse model learns (the first one "
+                         "predicted the batch mean, docs/baselines.md)."),
     ExperimentSpec("fixed_camera", "harness (docs/baselines.md)",
                    "MOSER beside DreamerV2 and DrQ on walker_walk's default camera (MJCF camera 0), same budget and "
                    "evaluation episodes: the paper's main claim at the profile's scale",

@@ -48,7 +48,8 @@ def experiment_frame(name: str) -> pd.DataFrame:
             else:
                 row.update(sensor_alpha=0.1 * np.exp(-3 * step / BUDGET) + 1e-3, r_amim=-2 + step / BUDGET,
                            r_nfp=-1.8 + 0.5 * step / BUDGET, r_frm=0.6 * step / BUDGET, sensor_reward=0.2,
-                           sensor_out_of_bounds=0)
+                           sensor_out_of_bounds=0, inverse_loss=0.35 - 0.05 * step / BUDGET,
+                           motor_action_var=0.4 + 0.25 * step / BUDGET)
             rows.append(row)
     return pd.DataFrame(rows, columns=KEY_COLUMNS + VALUE_COLUMNS[spec.source])
 

@@ -66,8 +66,13 @@ def test_collect_train_source_keeps_its_columns(tmp_path):
 
 
 def test_kept_columns_are_the_trainers():
-    """VALUE_COLUMNS must stay a subset of the CSV columns of harness.trainer and of the MOSER agent's
-    declared metrics, which the train source reads (read without importing torch)."""
+    """VALUE_COLUMNS must stay a subset of the CSV columns of harness.trainer and of the MOSER and
+    SUGARL agents' declared metrics, which the train source reads (read without importing torch)."""
+    sugarl = ast.parse((ROOT / "baselines" / "sugarl.py").read_text())
+    sugarl_metrics = {e.value for node in ast.walk(sugarl) if isinstance(node, ast.Assign)
+                      for t in node.targets if isinstance(t, ast.Name) and t.id == "metrics"
+                      for e in getattr(node.value, "elts", ()) if isinstance(e, ast.Constant)}
+    assert {"inverse_loss", "motor_action_var"} <= sugarl_metrics
     found = {}
     for path in (ROOT / "harness" / "trainer.py", ROOT / "moser" / "agent.py"):
         tree = ast.parse(path.read_text())
@@ -75,7 +80,7 @@ def test_kept_columns_are_the_trainers():
                       for t in node.targets if isinstance(t, ast.Name) and t.id in
                       ("TRAIN_COLUMNS", "EVAL_COLUMNS", "MODEL_METRICS", "SENSORY_METRICS")})
     assert set(VALUE_COLUMNS["eval"]) <= set(found["EVAL_COLUMNS"])
-    assert set(VALUE_COLUMNS["train"]) <= set(found["TRAIN_COLUMNS"]) | set(found["SENSORY_METRICS"])
+    assert set(VALUE_COLUMNS["train"]) <= set(found["TRAIN_COLUMNS"]) | set(found["SENSORY_METRICS"]) | sugarl_metrics
 
 
 @pytest.mark.parametrize("text, words", [
@@ -428,3 +433,23 @@ def test_every_label_of_a_figure_has_its_own_colour(name, paper_results):
 
     colours = label_colours(plots.load_frame(name, paper_results))
     assert len(set(colours.values())) == len(colours) > 1, colours
+
+
+# ----- SUGARL's inverse model (harness check) ---------------------------------------------------
+def test_sugarl_inverse_collects_both_terms_and_draws_each_as_its_own_line(tmp_path, monkeypatch):
+    """The train source keeps SUGARL's two diagnostics, and the drawer gives each its own line with
+    that term's values: the loss is not drawn as the variance (nor either dropped)."""
+    from reproduce.figures import curves
+
+    tidy = pd.read_csv(collect("sugarl_inverse", [RunSpec("sugarl", "cheetah_run", 0, "smoke")], root=str(RUNDIRS),
+                               out=str(tmp_path)))
+    assert list(tidy["inverse_loss"]) == [0.31, 0.22] and list(tidy["motor_action_var"]) == [0.33, 0.41]
+    drawn = []
+    real = curves.draw_curves
+    monkeypatch.setattr(curves, "draw_curves", lambda ax, frame, y, **kw: (drawn.append((frame, y)), real(ax, frame, y, **kw)))
+    paths = plots.draw("sugarl_inverse", plots.load_frame("sugarl_inverse", RESULTS), tmp_path, Options(quiet=True))
+    assert (tmp_path / "sugarl_inverse.png").exists() and len(paths) == 2
+    (frame, y), = drawn
+    by_label = {label: sorted(part[y]) for label, part in frame.groupby("label")}
+    assert by_label == {"SUGARL: inverse-model loss": [0.21, 0.25, 0.30, 0.32],
+                        "SUGARL: motor-action variance": [0.34, 0.36, 0.45, 0.47]}

@@ -1,6 +1,6 @@
 """Curves over training: Fig. 3 (DMC learning curves), the sensory temperature (appendix Fig. 4),
 the intrinsic rewards (appendix E.4) and the harness's own comparisons (precision,
-camera_variants). One helper, `draw_curves`, draws every curve of the project (also Fig. 6's
+camera_variants) and checks (SUGARL's inverse model). One helper, `draw_curves`, draws every curve of the project (also Fig. 6's
 camera over training): mean over seeds with a min-max band."""
 from __future__ import annotations
 
@@ -139,6 +139,27 @@ def intrinsic(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list
     """AMIM, NFP and FRM (episode means) over training, per DMC task (appendix E.4)."""
     return _over_training(frame, out, "intrinsic", {"r_amim": "AMIM reward", "r_nfp": "NFP reward",
                                                     "r_frm": "FRM reward"}, "Intrinsic rewards over training")
+
+
+INVERSE_MODEL_TERMS = {"inverse_loss": "inverse-model loss", "motor_action_var": "motor-action variance"}
+"""SUGARL's train.csv diagnostics: the inverse model's loss, and the batch's motor-action variance,
+which is the loss of predicting the batch mean (baselines/sugarl.py)."""
+
+
+def inverse_model(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:
+    """SUGARL's inverse-model loss beside the motor actions' variance over training, per task, one
+    line per (label, term): a loss below the variance is an inverse model that learns more than the
+    batch mean (docs/baselines.md, SUGARL)."""
+    long = pd.concat([frame.assign(label=frame["label"] + ": " + name, value=frame[col])
+                      for col, name in INVERSE_MODEL_TERMS.items()], ignore_index=True)
+    tasks = ordered_tasks(long)
+    fig, axes = _panels(len(tasks))
+    for ax, task in zip(axes[0], tasks):
+        draw_curves(ax, long[long["task"] == task], "value", title=task_title(task))
+    axes[0][0].set_ylabel("squared error per action dimension")
+    figure_legend(fig, axes)
+    suptitle(fig, f"SUGARL's inverse model against predicting the mean (ours, {profile_note(frame)}; train.csv): {BAND}")
+    return save(fig, out, str(frame["experiment"].iloc[0]))
 
 
 def comparison(frame: pd.DataFrame, out: Path, opts: Options = Options()) -> list[Path]:

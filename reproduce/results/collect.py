@@ -30,9 +30,10 @@ KEY_COLUMNS = ["experiment", "method", "label", "variant", "task", "seed", "prof
 VALUE_COLUMNS = {
     "eval": ["return", "return_std", "return_min", "return_max", "episodes", "camera_d", "camera_az", "camera_el",
              "final_camera_d", "final_camera_az", "final_camera_el"],
-    "train": ["sensor_alpha", "r_amim", "r_nfp", "r_frm", "sensor_reward", "sensor_out_of_bounds", "return"],
+    "train": ["sensor_alpha", "r_amim", "r_nfp", "r_frm", "sensor_reward", "sensor_out_of_bounds", "return",
+              "inverse_loss", "motor_action_var"],
 }
-"""The run-CSV columns kept per source (eval: a subset of harness.trainer.EVAL_COLUMNS; train: of TRAIN_COLUMNS and the MOSER agent's metrics, moser.agent; a column a run lacks is NaN)."""
+"""The run-CSV columns kept per source (eval: a subset of harness.trainer.EVAL_COLUMNS; train: of TRAIN_COLUMNS, the MOSER agent's metrics (moser.agent) and SUGARL's (baselines/sugarl.py); a column a run lacks is NaN)."""
 REQUIRED = ("step", "return")
 """Columns a run CSV must have; a missing optional column becomes NaN."""
 
