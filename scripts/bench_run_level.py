@@ -50,18 +50,13 @@ def wall_by_step(path: Path) -> dict[int, float]:
         return {int(float(r["step"])): float(r["wall_s"]) for r in csv.DictReader(f)}
 
 
-def config_differences(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """Dotted keys whose values differ between two resolved configs (run-local paths left out)."""
-    out = []
-    for k in sorted(set(a) | set(b)):
-        if k in {"run_dir", "runs_root"}:
-            continue
-        va, vb = a.get(k, "<absent>"), b.get(k, "<absent>")
-        if isinstance(va, dict) and isinstance(vb, dict):
-            out += config_differences(va, vb, f"{prefix}{k}.")
-        elif va != vb:
-            out.append(f"{prefix}{k}: {va!r} -> {vb!r}")
-    return out
+def config_differences(a: dict, b: dict) -> list[str]:
+    """'key: before -> after' for each dotted key whose value differs (harness.config.config_diff),
+    run-local paths left out."""
+    from harness.config import config_diff
+    from harness.rundir import dotted
+
+    return [f"{k}: {dotted(a, k)!r} -> {dotted(b, k)!r}" for k in config_diff(a, b) if k not in {"run_dir", "runs_root"}]
 
 
 def main(argv: list[str] | None = None) -> int:
