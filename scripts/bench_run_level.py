@@ -16,7 +16,6 @@ results/bench/run_level_<method>.json with the machine, the load and both trees.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import subprocess
@@ -42,12 +41,12 @@ def launch(tree: Path, run_dir: Path, args, overrides: list[str]) -> subprocess.
     return subprocess.Popen(cmd, cwd=tree, env=env, stdout=log, stderr=subprocess.STDOUT)
 
 
-def wall_by_step(path: Path) -> dict[int, float]:
-    """{env step: wall_s} from a run CSV (the last row per step)."""
-    if not path.exists():
-        return {}
-    with path.open() as f:
-        return {int(float(r["step"])): float(r["wall_s"]) for r in csv.DictReader(f)}
+def wall_by_step(run: Path, name: str) -> dict[int, float]:
+    """{env step: wall_s} from a run's CSV `name` (the last row per step; RunDir.rows reads it)."""
+    from harness.rundir import RunDir
+
+    frame = RunDir(run).rows(name, needed=("step", "wall_s"))
+    return {} if frame is None else {int(step): float(wall) for step, wall in zip(frame["step"], frame["wall_s"])}
 
 
 def config_differences(a: dict, b: dict) -> list[str]:
@@ -73,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=None, help="default results/bench/run_level_<method>.json")
     args = p.parse_args(argv)
     from harness.precision import machine_info
+    from harness.rundir import RunDir
 
     work = Path(tempfile.mkdtemp(prefix="run_level_"))
     trees = {"before": (Path(args.before).resolve(), args.before_overrides), "after": (ROOT, args.after_overrides)}
@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     while any(pr.poll() is None for pr in procs.values()):
         time.sleep(30)
-        done = {n: max(wall_by_step(work / n / "train.csv"), default=0) for n in procs}
+        done = {n: max(wall_by_step(work / n, "train"), default=0) for n in procs}
         print(f"[run-level] {time.perf_counter() - t0:6.0f} s: " + ", ".join(f"{n} at {s:,} env steps" for n, s in done.items()),
               flush=True)
     rows = {}
@@ -94,8 +94,9 @@ def main(argv: list[str] | None = None) -> int:
         if pr.returncode:
             print(f"[run-level] {name} failed (exit {pr.returncode}); see {work / (name + '.log')}", file=sys.stderr)
             return 1
-        rows[name] = {"eval_wall_s": wall_by_step(work / name / "eval.csv"), "train_wall_s": wall_by_step(work / name / "train.csv"),
-                      "config": json.loads((work / name / "config.json").read_text())}
+        run = RunDir(work / name)
+        rows[name] = {"eval_wall_s": wall_by_step(run.path, "eval"), "train_wall_s": wall_by_step(run.path, "train"),
+                      "config": run.config()}
     diffs = config_differences(rows["before"]["config"], rows["after"]["config"])
     meta["load_average_at_end"] = os.getloadavg()
     final = {n: r["eval_wall_s"].get(args.steps) for n, r in rows.items()}
