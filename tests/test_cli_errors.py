@@ -80,3 +80,11 @@ def test_domain_errors_keep_their_message(monkeypatch, capsys):
     assert capsys.readouterr().err.strip() == "reproduce train: error: unknown preset 'huge'; valid: paper, small, smoke"
     assert cli.one_line(KeyError("no such key")) == "no such key"  # without KeyError's quotes
     assert cli.one_line(ValueError("two\nlines")) == "two lines"
+
+
+@pytest.mark.parametrize("command", ["rescore", "camera-course", "viewmap"])
+def test_run_analyses_refuse_a_missing_run_in_one_line_named_by_their_command(command, tmp_path: Path):
+    done = _run(command, str(tmp_path / "no-such-run"))
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"reproduce {command}: ") and "no-such-run" in lines[0], lines[0]

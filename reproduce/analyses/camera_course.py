@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         courses = [course(d, args.bin, args.late) for d in args.run_dirs]
     except CourseError as err:
-        print(f"error: {err}", file=sys.stderr)
+        print(f"reproduce camera-course: error: {err}", file=sys.stderr)
         return 2
     print(markdown(courses, args.late))
     if args.csv:
