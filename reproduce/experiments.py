@@ -89,6 +89,9 @@ CAMERA_VARIANTS: tuple[Variant, ...] = (
     ("paper-literal-dmin1-scale", (*PAPER_LITERAL, "camera.d_min=1", "sensor_scale=0.25,4.5,4.5")),
 )
 """The variants of camera_variants (docs/viewpoints.md)."""
+DRQV2_DRQ_LR: Variant = ("lr1e-3", ("lr=1e-3",))
+"""DrQ-v2 at DrQ's learning rate: the test of whether `small`'s batch of 64 at DrQ-v2's lr 1e-4 is why
+DrQ-v2 did not learn walker there (docs/baselines.md, DrQ-v2 evidence)."""
 PAPER_LITERAL_VARIANT: Variant = ("paper-literal", PAPER_LITERAL)
 """MOSER as the paper's text states it (Eq. 4's -H(posterior)); the default is as its authors ran it."""
 
@@ -183,6 +186,14 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {e.name: e for e in (
                    columns=("inverse_loss", "motor_action_var"), drawer="reproduce.figures.curves:inverse_model",
                    paper="No counterpart: the check that the rebuilt SUGARL's inverse model learns (the first one "
                          "predicted the batch mean, docs/baselines.md)."),
+    ExperimentSpec("sugarl_backbone", "harness (docs/baselines.md, SUGARL)",
+                   "SUGARL on its DrQ-v2 backbone beside DrQ-v2 itself (at its own lr and at DrQ's) and DrQ, on "
+                   "walker_walk, same budget and evaluation episodes",
+                   cells=(Cell(("sugarl", "drqv2", "drq"), ("walker_walk",)),
+                          Cell(("drqv2",), ("walker_walk",), (DRQV2_DRQ_LR,))),
+                   drawer="reproduce.figures.curves:comparison",
+                   paper="No counterpart: the check that the rebuilt SUGARL learns where its backbone does, at the "
+                         "harness's budget (docs/baselines.md)."),
     ExperimentSpec("fixed_camera", "harness (docs/baselines.md)",
                    "MOSER beside DreamerV2 and DrQ on walker_walk's default camera (MJCF camera 0), same budget and "
                    "evaluation episodes: the paper's main claim at the profile's scale",

@@ -24,7 +24,8 @@ from reproduce.results.collect import MissingResultsError
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "paper_figures"
 RESULTS = ROOT / "results"
-DRAWN_FROM_RESULTS = {"fig1", "precision", "fixed_camera", "camera_variants", "camera_question", "sugarl_inverse"}
+DRAWN_FROM_RESULTS = {"fig1", "precision", "fixed_camera", "camera_variants", "camera_question", "sugarl_inverse",
+                      "sugarl_backbone"}
 """The experiments whose results CSVs are committed today: each must be drawn (a lost CSV must not
 pass by drawing nothing)."""
 LEVEL = 32

@@ -453,3 +453,22 @@ def test_sugarl_inverse_collects_both_terms_and_draws_each_as_its_own_line(tmp_p
     by_label = {label: sorted(part[y]) for label, part in frame.groupby("label")}
     assert by_label == {"SUGARL: inverse-model loss": [0.21, 0.25, 0.30, 0.32],
                         "SUGARL: motor-action variance": [0.34, 0.36, 0.45, 0.47]}
+
+
+# ----- SUGARL beside its backbone (harness check) --------------------------------------------------
+def test_sugarl_backbone_plans_drqv2_at_drqs_lr_and_draws_every_label_final_by_hand(tmp_path):
+    """The experiment's lr1e-3 cell trains DrQ-v2 with lr 1e-3 in its own directory (its default cell
+    keeps DrQ-v2's 1e-4), and its table gives each of the four labels its own final mean."""
+    from reproduce.experiments import plan
+
+    runs = {(r.method, r.variant, r.seed): r for r in plan("sugarl_backbone", "small", seeds=2)}
+    assert set(runs) == {(m, v, s) for m, v in (("sugarl", ""), ("drqv2", ""), ("drq", ""), ("drqv2", "lr1e-3"))
+                         for s in (0, 1)}
+    assert runs[("drqv2", "lr1e-3", 0)].config.lr == 1e-3 and runs[("drqv2", "", 0)].config.lr == 1e-4
+    assert "/lr1e-3/seed0" in runs[("drqv2", "lr1e-3", 0)].run_dir()
+    plots.draw("sugarl_backbone", plots.load_frame("sugarl_backbone", RESULTS), tmp_path, Options(quiet=True))
+    tidy = pd.read_csv(tmp_path / "sugarl_backbone.csv").set_index("label")
+    # By hand from the fixture's step-1000 returns (seed 0, seed 1).
+    expected = {"SUGARL": (190 + 50) / 2, "DrQ-v2": (40 + 60) / 2, "DrQ-v2 (lr1e-3)": (150 + 170) / 2, "DrQ": (170 + 110) / 2}
+    assert {label: tidy.loc[label, "final_mean"] for label in expected} == pytest.approx(expected)
+    assert (tidy["seeds"] == 2).all() and len(tidy) == 4

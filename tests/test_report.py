@@ -15,7 +15,7 @@ from reproduce.figures.common import Options
 
 RESULTS = Path(__file__).parent / "fixtures" / "results"
 FIGURES = ["fig3", "fig4", "fig5a", "fig5b", "fig6", "fig6_training", "fig7", "alpha", "intrinsic", "precision",
-           "camera_variants", "fixed_camera", "camera_question", "sugarl_inverse"]
+           "camera_variants", "fixed_camera", "camera_question", "sugarl_inverse", "sugarl_backbone"]
 VIEWMAP_RUN = "moser_walker_walk_small_default_seed0"  # fixtures/results/viewmap/, as `reproduce viewmap` wrote it
 VIEWMAPS = [f"viewmap_{VIEWMAP_RUN}_{grid}" for grid in ("d_el", "az_el")]
 
