@@ -242,12 +242,16 @@ def summary(samples: list[float]) -> dict:
     return {"min": min(samples), "median": statistics.median(samples), "all": samples}
 
 
-def profile_table(update, rows: int = 30) -> str:
+def profile_table(update, rows: int = 30) -> tuple[str, dict[str, float]]:
+    """torch.profiler over one update: its table (top `rows` by self CPU time) and the self CPU
+    milliseconds of every operator and section (profiled: the profiler's own overhead included)."""
     from torch.profiler import ProfilerActivity, profile
 
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         update()
-    return prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=rows)
+    averages = prof.key_averages()
+    self_ms = {e.key: e.self_cpu_time_total / 1000 for e in averages}
+    return averages.table(sort_by="self_cpu_time_total", row_limit=rows), dict(sorted(self_ms.items(), key=lambda kv: -kv[1]))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -257,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--precisions", nargs="+", default=["fp32", "auto"], choices=["fp32", "bf16", "auto"])
     p.add_argument("--reps", type=int, default=7, help="interleaved repetitions of floor and update")
     p.add_argument("--threads", type=int, default=1)
-    p.add_argument("--profile", action="store_true", help="print a torch.profiler table of one update per precision")
+    p.add_argument("--profile", action="store_true", help="print a torch.profiler table of one update per precision (its self CPU ms per operator saved too)")
     p.add_argument("--label", default="", help="saved with the results (what code was measured)")
     p.add_argument("--before", default=None, metavar="DIR",
                    help="also measure the code in DIR (a copy of an earlier commit: git archive <commit> | tar -x -C DIR), "
@@ -284,7 +288,8 @@ def main(argv: list[str] | None = None) -> int:
               f"(replayed {c['replayed_flops'] / 1e9:.2f}), {c['aten_calls']:,.0f} aten calls, {c['heavy_calls']:.0f} heavy, "
               f"{c['profiler_events']:,.0f} profiler events per update", flush=True)
         if args.profile:
-            print(profile_table(c["update"]), flush=True)
+            text, c["profile_self_cpu_ms"] = profile_table(c["update"])
+            print(text, flush=True)
     times = {id(c): {"floor_cpu": [], "floor_wall": [], "update_cpu": [], "update_wall": []} for c in cases}
     for rep in range(args.reps):  # interleaved: floor, update, next case, ...
         for c in cases:
@@ -313,7 +318,8 @@ def main(argv: list[str] | None = None) -> int:
                      "ratio_of_minima": min(t["update_cpu"]) / min(t["floor_cpu"]),
                      "updates_per_measurement": c["period"], "aten_calls": c["aten_calls"], "heavy_calls": c["heavy_calls"],
                      "profiler_events": c["profiler_events"], "top_operators": c["top_operators"],
-                     "floor_by_operator": c["replay"].by_operator(c["period"]), "shapes": c["replay"].shapes(per=c["period"])})
+                     "floor_by_operator": c["replay"].by_operator(c["period"]), "shapes": c["replay"].shapes(per=c["period"]),
+                     **({"profile_self_cpu_ms": c["profile_self_cpu_ms"]} if "profile_self_cpu_ms" in c else {})})
     meta["load_average_at_end"] = os.getloadavg()
     meta["uptime_at_end"] = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     out = Path(args.out or ROOT / f"results/bench/floor_{args.preset}.json")
