@@ -466,6 +466,15 @@ def test_sugarl_backbone_plans_drqv2_at_drqs_lr_and_draws_every_label_final_by_h
                          for s in (0, 1)}
     assert runs[("drqv2", "lr1e-3", 0)].config.lr == 1e-3 and runs[("drqv2", "", 0)].config.lr == 1e-4
     assert "/lr1e-3/seed0" in runs[("drqv2", "lr1e-3", 0)].run_dir()
+    import numpy as np
+    import torch
+
+    from baselines.drqv2 import DrqV2Agent
+
+    for variant, lr in (("lr1e-3", 1e-3), ("", 1e-4)):  # where the lr is used: every optimiser of the agent
+        agent = DrqV2Agent(runs[("drqv2", variant, 0)].config, 6, (3, 84, 84), 10, torch.device("cpu"),
+                           np.random.default_rng(0))
+        assert [g["lr"] for o in (agent.encoder_opt, agent.actor_opt, agent.critic_opt) for g in o.param_groups] == [lr] * 3
     plots.draw("sugarl_backbone", plots.load_frame("sugarl_backbone", RESULTS), tmp_path, Options(quiet=True))
     tidy = pd.read_csv(tmp_path / "sugarl_backbone.csv").set_index("label")
     # By hand from the fixture's step-1000 returns (seed 0, seed 1).
