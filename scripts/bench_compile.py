@@ -20,7 +20,6 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before torch loads OpenMP
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -35,13 +34,8 @@ TARGETS = ("imagine", "observe")
 backward) and the 32-step posterior filter."""
 
 
-def cpu_seconds(fn) -> float:
-    start = time.process_time()
-    fn()
-    return time.process_time() - start
-
-
 def main(argv: list[str] | None = None) -> int:
+    from bench_floor import _timed, summary
     from bench_moser import make_agent
 
     from harness.precision import machine_info, precision_name, resolve_precision
@@ -64,19 +58,17 @@ def main(argv: list[str] | None = None) -> int:
     rssm = compiled.wm.rssm
     for name in args.targets:
         setattr(rssm, name, torch.compile(getattr(rssm, name), dynamic=False))
-    warm_eager = cpu_seconds(lambda: eager.train(1))
-    wall = time.perf_counter()
-    first_compiled = cpu_seconds(lambda: compiled.train(1))
-    first_wall = time.perf_counter() - wall
+    warm_eager, _ = _timed(lambda: eager.train(1))
+    first_compiled, first_wall = _timed(lambda: compiled.train(1))
     print(f"[compile] first update: eager {warm_eager:.2f} s, compiled {first_compiled:.1f} s CPU "
           f"({first_wall:.1f} s wall, compilation included)", flush=True)
     times: dict[str, list[float]] = {"eager": [], "compiled": []}
     for rep in range(args.reps):
         for name, agent in (("eager", eager), ("compiled", compiled)):
-            times[name].append(cpu_seconds(lambda: agent.train(1)))
+            times[name].append(_timed(lambda: agent.train(1))[0])
         print(f"[compile] rep {rep + 1}: eager {times['eager'][-1]:.3f} s, compiled {times['compiled'][-1]:.3f} s",
               flush=True)
-    result = {name: {"min": min(t), "median": statistics.median(t), "all": t} for name, t in times.items()}
+    result = {name: summary(t) for name, t in times.items()}
     result["first_update_cpu_s"] = {"eager": warm_eager, "compiled": first_compiled, "compiled_wall_s": first_wall}
     result["recompiled"] = [t for t in times["compiled"] if t > 10 * max(warm_eager, 1e-9)]
     result["speedup_median"] = result["eager"]["median"] / result["compiled"]["median"]
