@@ -9,6 +9,7 @@ when missing); skipped with the reason otherwise.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -169,6 +170,7 @@ def test_slurm_sweep_requeues_a_timed_out_run_and_it_resumes(slurm: LocalSlurm, 
     wall = time.time() - t0
     assert sweep.returncode == 0, out + slurm.logs()
     assert "2 done, 0 failed" in out, out
+    assert "resubmitting" not in out, out
     log = logs[0].read_text()
     assert "requeued, it resumes from its last checkpoint" in log, log[-3000:]
     assert "[resume]" in log and "from env step 1,000" in log, log[-3000:]
@@ -206,9 +208,52 @@ def test_two_runs_in_one_job_are_requeued_together_and_both_resume(slurm: LocalS
             sweep.kill()
     assert sweep.returncode == 0, out + slurm.logs()
     assert "2 done, 0 failed" in out and "1 tasks of up to 2 runs" in out, out
+    assert "resubmitting" not in out, out  # the requeued job itself resumed them, not a second submission
     log = logs[0].read_text()
-    assert "requeued, they resume from their last checkpoints" in log, log[-3000:]
-    assert f"[resume] {Path('runs/moser/walker_walk/smoke/default/seed0')} from env step 1,000" in log, log[-3000:]
-    assert f"[resume] {Path('runs/mf_multiview/walker_walk/smoke/default/seed0')} from env step" in log, log[-3000:]
+    assert "requeued, they resume from their last checkpoints" in log, log[-3000:] + out
+    assert f"[resume] {Path('runs/moser/walker_walk/smoke/default/seed0')} from env step 1,000" in log, log[-3000:] + out
+    assert f"[resume] {Path('runs/mf_multiview/walker_walk/smoke/default/seed0')} from env step" in log, log[-3000:] + out
     for run in (moser, multiview):
         assert (run / "DONE").exists() and _eval_steps(run / "eval.csv") == [0, 1000, 2000]
+
+
+_FAKE_SQUEUE = r'''#!{python}
+"""squeue as SLURM 22.05 documents it: -t picks the states shown; without it, pending, running and
+completing only. Each call reads the next state of job 41 from {states} (the last one repeats)."""
+import json, sys
+from pathlib import Path
+path = Path({states!r})
+states = json.loads(path.read_text())
+state = states.pop(0) if len(states) > 1 else states[0]
+path.write_text(json.dumps(states))
+Path({calls!r}).open("a").write(state + "\n")
+argv = sys.argv[1:]
+shown = argv[argv.index("-t") + 1].upper().split(",") if "-t" in argv else ["PD", "R", "CG"]
+if "ALL" in shown or state in shown:
+    print("41")
+'''
+
+
+def test_a_job_between_requeue_and_restart_is_still_waited_for(tmp_path: Path, monkeypatch):
+    """The sweep's wait at its call site, against an squeue that filters states as SLURM's does: a job
+    in REQUEUED then REQUEUE_HOLD for several polls is still in the queue; only once it has ended
+    (COMPLETED, which squeue leaves out) does the wait return. squeue's default states miss both
+    requeue states, and the wave was taken for ended and resubmitted beside its own requeue."""
+    pytest.importorskip("submitit", reason="pip install 'moser-repro[slurm]'")
+    from reproduce.sweep.jobs import Job, Progress
+    from reproduce.sweep.slurm import _watch
+
+    states, calls = tmp_path / "states.json", tmp_path / "calls.txt"
+    sequence = ["R", "RQ", "RQ", "RQ", "RH", "RH", "PD", "R", "CD"]
+    states.write_text(json.dumps(sequence))
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    fake = bin_dir / "squeue"
+    fake.write_text(_FAKE_SQUEUE.format(python=sys.executable, states=str(states), calls=str(calls)))
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    job = Job(run_dir=str(tmp_path / "runs/moser/walker_walk/smoke/default/seed0"), target="m:f")
+    _watch({job.run_dir: (job, "41")}, Progress([job], enabled=False), poll_s=0.0)
+    seen = calls.read_text().split()
+    # Every state was polled, and the wait ended on the two polls after the job left the queue.
+    assert seen == sequence + ["CD"], seen

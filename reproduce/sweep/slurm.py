@@ -146,9 +146,17 @@ def executor(folder: Path, opts: SlurmOptions, name: str) -> submitit.AutoExecut
     return ex
 
 
+# Every state of a job that has not ended. squeue's default (pending, running, completing) leaves out
+# REQUEUED and REQUEUE_HOLD, the states a job passes through between a time-limit requeue and its
+# restart: a job seen absent there was taken for ended and its runs resubmitted beside it.
+LIVE_STATES = "PD,R,CG,CF,S,ST,SI,SO,RQ,RH,RF,RS,RD,SE"
+
+
 def queued_ids() -> set[str]:
-    """Job ids in SLURM's queue (pending, running, requeued), one per array task ('123_4')."""
-    out = subprocess.run(["squeue", "-h", "-r", "-o", "%i"], capture_output=True, text=True, timeout=60)
+    """Job ids in SLURM's queue in any state short of ended (pending, running, requeued, held), one
+    per array task ('123_4')."""
+    out = subprocess.run(["squeue", "-h", "-r", "-t", LIVE_STATES, "-o", "%i"], capture_output=True, text=True,
+                         timeout=60)
     if out.returncode != 0:
         raise RuntimeError(f"squeue failed: {out.stderr.strip()}")
     return set(out.stdout.split())
