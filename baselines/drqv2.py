@@ -105,6 +105,14 @@ def weighted_mean(x, weight):
     return (weight * x).sum() / weight.sum().clamp(min=1.0)
 
 
+def weighted_std(x, weight):
+    """Population std over the rows of weight 1 of x (B, D), per column."""
+    w = weight[:, None]
+    n = w.sum().clamp(min=1.0)
+    mean = (w * x).sum(0) / n
+    return ((w * (x - mean) ** 2).sum(0) / n).sqrt()
+
+
 def trunk(inp: int, width: int):
     """Linear -> LayerNorm -> tanh: the trunk of DrQ-v2's actor and critic and of SUGARL's inverse model."""
     from torch import nn
@@ -169,8 +177,14 @@ def make_pixel_encoder(in_channels: int, depth: int, image_size: int):
 class DrqV2Agent(PixelAgent):
     """DrQ-v2 behind the trainer's agent interface; SUGARL (baselines/sugarl.py) extends it."""
 
-    metrics: tuple[str, ...] = ("critic_loss", "actor_loss", "batch_reward", "explore_std")
-    """train.csv columns beyond the trainer's own: the batch's mean return and the exploration std."""
+    metrics: tuple[str, ...] = ("critic_loss", "actor_loss", "batch_reward", "explore_std", "actor_saturation",
+                                "actor_spread")
+    """train.csv columns beyond the trainer's own: the batch's mean return, the exploration std; the share
+    of the actor's mean outputs at |mu| > 0.99 (tanh passes under 2% of the critic's gradient there) and
+    the spread of the mean over the batch's states (its std per action dim over the rows that are
+    transitions, averaged over dims). A
+    bang-bang policy that learned is saturated with a spread near 1; saturated with a spread near 0, the
+    actor is one constant action, with no gradient to leave it (scripts/diagnose_ddpg.py)."""
 
     def __init__(self, cfg: DrqV2Config, motor_dim: int, pixel_shape: tuple[int, int, int], capacity: int,
                  device, rng: np.random.Generator):
@@ -276,7 +290,8 @@ class DrqV2Agent(PixelAgent):
         self.encoder_opt.step()
 
         rep = rep.detach()  # the actor's trunk learns from the actor loss, the convs from the critic only
-        action = truncated_normal_sample(self._run(self.actor, rep, state), self.std(), self.cfg.std_clip)
+        mu = self._run(self.actor, rep, state)
+        action = truncated_normal_sample(mu, self.std(), self.cfg.std_clip)
         a1, a2 = self._run(self.critic, rep, state, action)
         actor_loss = -weighted_mean(torch.min(a1, a2).sum(-1), weight)
         self.actor_opt.zero_grad(set_to_none=True)
@@ -287,7 +302,9 @@ class DrqV2Agent(PixelAgent):
             for p, tp in zip(self.critic.parameters(), self.critic_target.parameters()):
                 tp.lerp_(p, self.cfg.tau)
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(), "explore_std": self.std(),
-                "batch_reward": weighted_mean(batch["reward"], weight).item(), **scalars}
+                "batch_reward": weighted_mean(batch["reward"], weight).item(),
+                "actor_saturation": weighted_mean((mu.detach().abs() > 0.99).float().mean(-1), weight).item(),
+                "actor_spread": weighted_std(mu.detach(), weight).mean().item(), **scalars}
 
     # ----- checkpointing --------------------------------------------------------------------------
     NETS = ("encoder", "actor", "critic", "critic_target", "encoder_opt", "actor_opt", "critic_opt")

@@ -56,6 +56,8 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
         assert float(last["inverse_loss"]) > 0 and float(last["motor_action_var"]) > 0 and "alpha" not in last  # SAC's columns are DrQ's, not DrQ-v2's
     if method in ("drqv2", "sugarl", "sugarl_camera"):  # DDPG: a scheduled std, no temperature
         assert 0 < float(rows(run / "train.csv")[-1]["explore_std"]) < 1
+        last = rows(run / "train.csv")[-1]
+        assert 0 <= float(last["actor_saturation"]) <= 1 and 0 < float(last["actor_spread"]) <= 1
     if METHODS[method].env_variant == "fovea":
         chunk = sorted((run / "replay").glob("chunk_*.npz"))[0]
         with np.load(chunk) as data:

@@ -241,3 +241,35 @@ def test_target_critic_follows_the_critic_by_tau_every_update():
     for t0, p, t1 in zip(target_before, agent.critic.parameters(), agent.critic_target.parameters()):
         assert torch.allclose(t1, 0.75 * t0 + 0.25 * p.detach(), atol=1e-6)
     assert not all(torch.equal(a, b) for a, b in zip(target_before, agent.critic_target.parameters()))
+
+
+def test_actor_saturation_is_the_share_of_mean_outputs_beyond_0_99():
+    """The actor's heads set to constant pre-tanh outputs: the metric one update reports is the share
+    of action dims with |tanh(b)| > 0.99 (|b| > atanh(0.99) = 2.647), counted by hand; on the motor and
+    sensory heads of SUGARL too."""
+    for method, bias in (("drqv2", [3.0, -2.5]), ("sugarl", [-9.0, 0.3, 2.7, -2.7])):
+        agent = filled_agent(method, ["batch=16", "std_schedule=1,1,1"])  # noisy actions: the metric reads the mean
+        with torch.no_grad():
+            offset = 0
+            for head in agent.actor.heads:
+                last = head[-1]
+                last.weight.zero_()
+                last.bias.copy_(torch.tensor(bias[offset:offset + last.out_features]))
+                offset += last.out_features
+        assert offset == len(bias)
+        expected = sum(abs(np.tanh(b)) > 0.99 for b in bias) / len(bias)  # drqv2 1/2, sugarl 3/4
+        assert agent.train(1)["actor_saturation"] == pytest.approx(expected), method
+
+
+def test_actor_spread_is_the_std_of_the_mean_over_the_batchs_states():
+    """actor_spread = mean over action dims of the population std, over the batch's states s_t that
+    start a transition, of the actor's mean: its windows drawn by hand (agentcases.windows), the actor run on their frames before
+    the update moves it, the std taken in numpy."""
+    agent = filled_agent("drqv2", ["batch=32", "std_schedule=1,1,1"])
+    idx, valid = windows(agent, agent.nstep)
+    with torch.no_grad():
+        mu = agent.actor(agent.encoder(pixels(agent, idx[0]))).numpy()
+    assert 0 < valid.sum() < len(valid)  # rows that are no transition are left out
+    expected = np.std(mu[valid.numpy() > 0], axis=0).mean()
+    assert expected > 1e-3  # the untrained actor's mean does vary over states
+    assert agent.train(1)["actor_spread"] == pytest.approx(float(expected), rel=1e-4)
