@@ -1,6 +1,6 @@
 """Why a DrQ-v2 or SUGARL run stopped learning: its actor and critic on a batch of its own replay.
 
-    python scripts/diagnose_ddpg.py RUN_DIR [RUN_DIR ...] [--batch 256] [--out results/diagnostics/ddpg.json]
+    python scripts/diagnose_ddpg.py RUN_DIR [RUN_DIR ...] [--method M] [--batch 256] [--out results/diagnostics/ddpg.json]
 
 Loads each run's newest checkpoint and replay (read-only), draws one batch of its n-step transitions
 and prints, per run:
@@ -24,8 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def diagnose(run_dir: Path, batch: int, seed: int = 0) -> dict:
-    """The numbers above for one run, as a dict."""
+def diagnose(run_dir: Path, batch: int, method: str | None = None, seed: int = 0) -> dict:
+    """The numbers above for one run, as a dict (`method`: when the path is not laid out as
+    <method>/<task>/<profile>/<variant>/seed<k>)."""
     import numpy as np
     import torch
 
@@ -35,7 +36,7 @@ def diagnose(run_dir: Path, batch: int, seed: int = 0) -> dict:
     from reproduce.analyses.rescore import method_of
     from reproduce.registry import get_method
 
-    method = method_of(Path(run_dir), None)
+    method = method_of(Path(run_dir), method)
     cfg = read_run(run_dir, method).config
     if not hasattr(cfg, "std_schedule"):
         raise SystemExit(f"diagnose_ddpg: error: {run_dir} is a {method} run; this reads DrQ-v2 and SUGARL runs")
@@ -90,6 +91,7 @@ def report(d: dict) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path, help="DrQ-v2 or SUGARL run directories with a checkpoint")
+    parser.add_argument("--method", help="the runs' method, where their paths do not name it (drqv2, sugarl, sugarl_camera)")
     parser.add_argument("--batch", type=int, default=256, help="transitions drawn from each run's replay")
     parser.add_argument("--out", type=Path, help="also write the numbers as JSON here")
     args = parser.parse_args(argv)
@@ -97,7 +99,10 @@ def main(argv: list[str] | None = None) -> int:
     for run in args.runs:
         if not (run / "checkpoint.pt").exists():
             parser.error(f"{run} has no checkpoint.pt: give a run directory that has trained to its first checkpoint")
-        found.append(diagnose(run, args.batch))
+        try:
+            found.append(diagnose(run, args.batch, args.method))
+        except (ValueError, RuntimeError) as err:  # not a run of a known method, no loadable checkpoint
+            raise SystemExit(f"diagnose_ddpg: error: {err}") from None
         print(report(found[-1]), flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

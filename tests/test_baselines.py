@@ -3,6 +3,8 @@ kill -9 and resume, multi-view shapes, fixed cameras, and bad names and poses re
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,7 @@ from reproduce.commands.train import main as train_main
 from runtools import check_kill_and_resume, rows, run_train
 from harness.agent import AgentContext
 
+ROOT = Path(__file__).resolve().parents[1]
 POSE = (2.5, 80.0, -30.0)  # a legal walker pose that is not the start pose
 DREAMER = ["--method", "dreamerv2", "--task", "walker_walk", "--preset", "smoke", "--seed", "1",
            f"camera.pose={','.join(map(str, POSE))}"]
@@ -58,6 +61,14 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
         assert 0 < float(rows(run / "train.csv")[-1]["explore_std"]) < 1
         last = rows(run / "train.csv")[-1]
         assert 0 <= float(last["actor_saturation"]) <= 1 and 0 < float(last["actor_spread"]) <= 1
+        # scripts/diagnose_ddpg.py reads the finished run: its actor on a batch of its replay, JSON out
+        numbers = tmp_path / "ddpg.json"
+        done = subprocess.run([sys.executable, str(ROOT / "scripts/diagnose_ddpg.py"), str(run), "--method", method, "--batch",
+                               "8", "--out", str(numbers)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        (found,) = json.loads(numbers.read_text())
+        assert found["method"] == method and found["env_step"] == 2000 and 0 <= found["actor_saturation"] <= 1
+        assert len(found["actor_spread"]) == len(found["pre_tanh_mean"]) and set(found["q_at"]) == {"mu", "-1", "0", "+1", "replay"}
     if METHODS[method].env_variant == "fovea":
         chunk = sorted((run / "replay").glob("chunk_*.npz"))[0]
         with np.load(chunk) as data:
