@@ -138,10 +138,14 @@ def make_nets(repr_dim: int, state_dim: int, split: tuple[int, ...], feature_dim
             self.trunk = trunk(repr_dim, feature_dim)
             self.heads = nn.ModuleList(mlp(feature_dim + state_dim, hidden, 2, d, act=nn.ReLU) for d in split)
 
+        def pre_tanh(self, rep, state=None):
+            """Each head's output before the tanh, parts in order."""
+            h = features(self, rep, state)
+            return torch.cat([head(h) for head in self.heads], -1)
+
         def forward(self, rep, state=None):
             """The policy's mean in (-1, 1): tanh of each head's output, parts in order."""
-            h = features(self, rep, state)
-            return torch.tanh(torch.cat([head(h) for head in self.heads], -1))
+            return torch.tanh(self.pre_tanh(rep, state))
 
     class Critic(nn.Module):
         def __init__(self):

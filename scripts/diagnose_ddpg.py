@@ -53,13 +53,12 @@ def diagnose(run_dir: Path, batch: int, method: str | None = None, seed: int = 0
 
     with torch.no_grad():
         rep = agent.encoder(b["obs"])
-        h = agent.actor.trunk(rep)
-        h = h if cam is None else torch.cat([h, cam], -1)
-        pre = torch.cat([head(h) for head in agent.actor.heads], -1)
+        pre = agent.actor.pre_tanh(rep, cam)
         mu = torch.tanh(pre)
         corners = {"mu": mu, "-1": -torch.ones_like(mu), "0": torch.zeros_like(mu), "+1": torch.ones_like(mu),
                    "replay": b["action"].float()}
-        q_at = {k: (q(a).mean().item(), q(a).std().item()) for k, a in corners.items()}
+        q_of = {k: q(a) for k, a in corners.items()}
+        q_at = {k: (v.mean().item(), v.std().item()) for k, v in q_of.items()}
         gen = torch.Generator().manual_seed(seed)
         uniform = torch.stack([q(torch.rand(mu.shape, generator=gen) * 2 - 1) for _ in range(16)])  # (16, B)
     return {

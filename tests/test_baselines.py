@@ -58,8 +58,8 @@ def test_each_method_smoke_entry_point(method: str, tmp_path: Path):
         last = rows(run / "train.csv")[-1]
         assert float(last["inverse_loss"]) > 0 and float(last["motor_action_var"]) > 0 and "alpha" not in last  # SAC's columns are DrQ's, not DrQ-v2's
     if method in ("drqv2", "sugarl", "sugarl_camera"):  # DDPG: a scheduled std, no temperature
-        assert 0 < float(rows(run / "train.csv")[-1]["explore_std"]) < 1
         last = rows(run / "train.csv")[-1]
+        assert 0 < float(last["explore_std"]) < 1
         assert 0 <= float(last["actor_saturation"]) <= 1 and 0 < float(last["actor_spread"]) <= 1
         # scripts/diagnose_ddpg.py reads the finished run: its actor on a batch of its replay, JSON out
         numbers = tmp_path / "ddpg.json"
