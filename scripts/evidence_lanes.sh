@@ -11,7 +11,9 @@
 #   bash scripts/evidence_lanes.sh stop
 #
 # Run directories live in $EVIDENCE_RUNS (default /root/moser-evidence), outside the work tree,
-# because checkpoints and replays (hundreds of MB a run) are not kept in git.
+# because checkpoints and replays (hundreds of MB a run) are not kept in git. On a fresh machine a
+# run that had not finished starts again from step 0; its partial record in git stays until the
+# new run passes it. A lane stops (and marks nothing) when `reproduce` cannot start at all.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${EVIDENCE_RUNS:-/root/moser-evidence}
@@ -47,10 +49,20 @@ lane() {
       if ! flock -n 9; then exec 9>&-; continue; fi
       started=1
       echo "$(date -u +%FT%TZ) $name: $method $task $variant seed $seed"
+      local kept="results/evidence/${dir#"$RUNS"/}/eval.csv"
+      if [ ! -f "$dir/config.json" ] && [ -f "$kept" ]; then
+        echo "$(date -u +%FT%TZ) $name: no checkpoint on this machine: starting from step 0" \
+             "(the record in git reached step $(tail -1 "$kept" | cut -d, -f1) and stays until this run passes it)"
+      fi
       # shellcheck disable=SC2086
       if .venv/bin/reproduce train --method "$method" --task "$task" --preset small --seed "$seed" threads=1 \
            $overrides --run-dir "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
         echo "$(date -u +%FT%TZ) $name: done $dir"
+      elif [ ! -f "$dir/config.json" ]; then
+        # The harness did not get as far as saving the config: the install is broken, not the run.
+        # Stop here rather than mark every queued run failed.
+        echo "$(date -u +%FT%TZ) $name: stopped: reproduce did not start ($(tail -1 "$dir/log.txt")); fix it and run start again"
+        exec 9>&-; return 1
       else
         echo "$(date -u +%FT%TZ) $name: FAILED $dir (see $dir/log.txt)"; touch "$dir/.lane.failed"
       fi
@@ -64,6 +76,7 @@ lane() {
 
 case "${1:-}" in
   start)
+    [ -x .venv/bin/reproduce ] || { echo "evidence lanes: .venv/bin/reproduce is missing: run 'bash scripts/setup.sh' first"; exit 1; }
     mkdir -p logs "$RUNS"
     for i in $(seq 1 "${2:-2}"); do
       n=lane$i
