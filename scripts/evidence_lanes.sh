@@ -8,6 +8,7 @@
 #   bash scripts/evidence_lanes.sh start [N] # N lanes (default 2), logs/lane1.log, logs/lane2.log
 #   bash scripts/evidence_lanes.sh status    # each queued run: done / running / step reached
 #   bash scripts/evidence_lanes.sh sync      # copy what every run has logged so far to results/evidence
+#   bash scripts/evidence_lanes.sh drain     # each lane finishes the run it is on, then takes no other
 #   bash scripts/evidence_lanes.sh stop
 #
 # Run directories live in $EVIDENCE_RUNS (default /root/moser-evidence), outside the work tree,
@@ -41,6 +42,7 @@ lane() {
     local started=0
     while read -r method task variant seed overrides; do
       local dir; dir=$(run_dir "$method" "$task" "$variant" "$seed")
+      if [ -f logs/lanes.drain ]; then echo "$(date -u +%FT%TZ) $name: drained (logs/lanes.drain): takes no more runs"; return 0; fi
       [ -f "$dir/DONE" ] && continue
       # A run finished on an earlier machine: its record is in git, its checkpoints are not here.
       [ -f "results/evidence/${dir#"$RUNS"/}/DONE" ] && continue
@@ -77,7 +79,7 @@ lane() {
 case "${1:-}" in
   start)
     [ -x .venv/bin/reproduce ] || { echo "evidence lanes: .venv/bin/reproduce is missing: run 'bash scripts/setup.sh' first"; exit 1; }
-    mkdir -p logs "$RUNS"
+    mkdir -p logs "$RUNS"; rm -f logs/lanes.drain
     for i in $(seq 1 "${2:-2}"); do
       n=lane$i
       if [ -f "logs/$n.pid" ] && kill -0 "$(cat "logs/$n.pid")" 2>/dev/null; then echo "$n already running"; continue; fi
@@ -86,6 +88,7 @@ case "${1:-}" in
       sleep 20  # the second lane must see the first one's lock
     done ;;
   _lane) lane "$2" ;;
+  drain) mkdir -p logs; touch logs/lanes.drain; echo "lanes drain: each finishes its run and takes no other (start clears it)" ;;
   stop)
     for n in lane1 lane2; do [ -f "logs/$n.pid" ] && kill -- "$(cat "logs/$n.pid")" 2>/dev/null && echo "$n stopped"; done
     pkill -f "reproduce train .*--run-dir $RUNS" || true ;;
@@ -98,5 +101,5 @@ case "${1:-}" in
       elif [ -f "$d/eval.csv" ]; then state="at env step $(tail -1 "$d/eval.csv" | cut -d, -f1)"; fi
       printf '%-13s %-14s %-12s seed %s  %s\n' "$m" "$t" "$v" "$s" "$state"
     done ;;
-  *) sed -n '2,14p' "$0"; exit 2 ;;
+  *) sed -n '2,17p' "$0"; exit 2 ;;
 esac

@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "evidence_lanes.sh"
@@ -109,3 +110,18 @@ def test_a_restarted_run_says_it_starts_from_zero_beside_the_record_in_git(tmp_p
     done = _lanes(root, "_lane", "laneX")
     assert ("no checkpoint on this machine: starting from step 0 (the record in git reached step 60000 "
             "and stays until this run passes it)") in done.stdout
+
+
+def test_a_drained_lane_takes_no_new_run_and_start_clears_the_drain(tmp_path):
+    root = _layout(tmp_path, "moser walker_walk default 0\n")
+    assert _lanes(root, "drain").returncode == 0
+    done = _lanes(root, "_lane", "laneX")
+    assert done.returncode == 0 and "laneX: drained (logs/lanes.drain): takes no more runs" in done.stdout
+    assert _status(root) == ["moser walker_walk default seed 0 queued"]
+    _lanes(root, "start", "1")  # clears the drain; its lane runs the stand-in to the end
+    for _ in range(100):
+        if _status(root) == ["moser walker_walk default seed 0 done"]:
+            break
+        time.sleep(0.1)
+    assert _status(root) == ["moser walker_walk default seed 0 done"]
+    assert not (root / "logs/lanes.drain").exists()
