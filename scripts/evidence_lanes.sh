@@ -83,9 +83,9 @@ case "${1:-}" in
     for i in $(seq 1 "${2:-2}"); do
       n=lane$i
       if [ -f "logs/$n.pid" ] && kill -0 "$(cat "logs/$n.pid")" 2>/dev/null; then echo "$n already running"; continue; fi
+      [ "$i" -gt 1 ] && sleep 20  # this lane must see the previous one's lock
       nohup bash "$0" _lane "$n" >>"logs/$n.log" 2>&1 &
       echo $! >"logs/$n.pid"; echo "$n started (pid $!, log logs/$n.log)"
-      sleep 20  # the second lane must see the first one's lock
     done ;;
   _lane) lane "$2" ;;
   drain) mkdir -p logs; touch logs/lanes.drain; echo "lanes drain: each finishes its run and takes no other (start clears it)" ;;
