@@ -10,11 +10,11 @@ pipeline: reproduce/fig1/hooks.py). Importing this module imports neither torch 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol
 
-from reproduce.experiments import ExperimentError, get_experiment, members, plan
+from reproduce.experiments import SEEDS, ExperimentError, get_experiment, members, plan
 from reproduce.registry import load
 from reproduce.sweep.jobs import Job, train_job
 
@@ -92,7 +92,10 @@ class TrainerRuns:
         from harness.rundir import RunDir
         from reproduce.results.collect import ResultsError, collect
 
-        runs = self.runs(name, req) if runs is None else runs
+        if runs is None:  # with no --seeds, every seed that has logged here, not only the profile's first N
+            found = seeds_on_disk(req.runs, req.profile)
+            runs = self.runs(name, req if req.seeds is not None or found <= SEEDS[req.profile]
+                             else replace(req, seeds=found))
         done = [r for r in runs if RunDir(r.run_dir(req.runs)).is_done()]
         taken = [r for r in runs if (RunDir(r.run_dir(req.runs)) / RunDir.EVAL).exists()]
         if not taken:
@@ -122,6 +125,14 @@ class TrainerRuns:
 
 
 TRAINER_RUNS = TrainerRuns()
+
+
+def seeds_on_disk(runs: str, profile: str) -> int:
+    """1 + the highest seed of any run directory at `profile` under `runs` that has logged an
+    evaluation (<method>/<task>/<profile>/<variant>/seed<k>/eval.csv); 0 when there is none."""
+    found = [int(p.parent.name[4:]) for p in Path(runs).glob(f"*/*/{profile}/*/seed*/eval.csv")
+             if p.parent.name[4:].isdigit()]
+    return max(found, default=-1) + 1
 
 
 def hooks_of(name: str) -> Hooks:

@@ -146,6 +146,28 @@ def test_claims_never_write_fewer_runs_than_they_replace_unless_replace(tmp_path
     assert table.at["fixed_camera", "runs"] == 1 and table.at["fixed_camera", "runs_root"] == str(fewer)
 
 
+def test_collection_takes_every_seed_on_disk_unless_seeds_are_given(tmp_path, capsys, monkeypatch):
+    """small plans 2 seeds, but a verdict needs 3: a third seed's finished run must reach the results
+    without --seeds; an explicit --seeds 2 still means seeds 0 and 1."""
+    import shutil
+
+    from reproduce import cli
+
+    source = Path(__file__).resolve().parents[1] / "results/evidence/moser/walker_walk/small/default"
+    runs = tmp_path / "runs/moser/walker_walk/small/default"
+    for seed in (0, 1, 2):
+        shutil.copytree(source / f"seed{seed}", runs / f"seed{seed}", ignore=shutil.ignore_patterns("log.txt", "camera_path.csv"))
+    monkeypatch.chdir(tmp_path)
+    base = ["fig3", "--profile", "small", "--collect-only", "--runs", "runs", "--tasks", "walker_walk", "--methods", "moser",
+            "--no-progress"]
+    for extra, seeds in (([], [0, 1, 2]), (["--seeds", "2", "--results", "two"], [0, 1])):
+        assert cli.main(base + extra) == 0
+        out = capsys.readouterr().out
+        tidy = pd.read_csv(tmp_path / (extra[-1] if extra else "results") / "fig3.csv")
+        assert sorted(set(tidy["seed"])) == seeds, out
+        assert f"[sweep] {len(seeds)} of {len(seeds)} runs collected" in out
+
+
 def test_a_sweep_with_one_unreadable_eval_csv_says_how_many_it_collected(tmp_path, capsys, monkeypatch):
     """Two finished runs, one eval.csv broken: the summary says 1 of 2, not '2 runs collected'."""
     import shutil

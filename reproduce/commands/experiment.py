@@ -57,7 +57,8 @@ def selection_options(p: argparse.ArgumentParser, methods: bool = True, profile_
     """--profile, --seeds, --tasks, --methods, --runs: which runs."""
     p.add_argument("--profile", "--preset", dest="profile", default=profile_default, choices=PROFILES,
                    help=f"one of {', '.join(PROFILES)} (default {profile_default})")
-    p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: smoke 1, small 2, paper 4; "
+                   "collection takes every seed that has logged an evaluation under --runs)")
     if tasks:
         p.add_argument("--tasks", nargs="+", default=None, help="restrict to these tasks (default: the experiment's)")
     if methods:
