@@ -24,9 +24,10 @@ export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 
 entries() { grep -v '^\s*#' "$QUEUE" | grep -v '^\s*$'; }
 run_dir() { echo "$RUNS/$1/$2/small/$3/seed$4"; }
+record_of() { echo "results/evidence/${1#"$RUNS"/}"; }  # a run dir's copy kept in git
 
 sync_one() {  # run dir -> results/evidence/<method>/<task>/small/<variant>/seed<seed>
-  local src=$1 dst=results/evidence/${1#"$RUNS"/}
+  local src=$1 dst; dst=$(record_of "$1")
   # An earlier, longer record of the same run (kept in git) stays until the new run passes it.
   if [ -f "$dst/eval.csv" ] && [ "$(wc -l <"$dst/eval.csv")" -gt "$(cat "$src/eval.csv" 2>/dev/null | wc -l)" ]; then
     echo "sync: kept $dst (its eval.csv is longer than $src's so far)"; return 0
@@ -45,13 +46,13 @@ lane() {
       if [ -f logs/lanes.drain ]; then echo "$(date -u +%FT%TZ) $name: drained (logs/lanes.drain): takes no more runs"; return 0; fi
       [ -f "$dir/DONE" ] && continue
       # A run finished on an earlier machine: its record is in git, its checkpoints are not here.
-      [ -f "results/evidence/${dir#"$RUNS"/}/DONE" ] && continue
+      [ -f "$(record_of "$dir")/DONE" ] && continue
       mkdir -p "$dir"
       exec 9>"$dir/.lane.lock"
       if ! flock -n 9; then exec 9>&-; continue; fi
       started=1
       echo "$(date -u +%FT%TZ) $name: $method $task $variant seed $seed"
-      local kept="results/evidence/${dir#"$RUNS"/}/eval.csv"
+      local kept; kept="$(record_of "$dir")/eval.csv"
       if [ ! -f "$dir/config.json" ] && [ -f "$kept" ]; then
         echo "$(date -u +%FT%TZ) $name: no checkpoint on this machine: starting from step 0" \
              "(the record in git reached step $(tail -1 "$kept" | cut -d, -f1) and stays until this run passes it)"
@@ -97,7 +98,7 @@ case "${1:-}" in
   status)
     entries | while read -r m t v s _; do
       d=$(run_dir "$m" "$t" "$v" "$s"); state="queued"
-      if [ -f "$d/DONE" ] || [ -f "results/evidence/${d#"$RUNS"/}/DONE" ]; then state="done"; elif [ -f "$d/.lane.failed" ]; then state="failed ($d/log.txt)";
+      if [ -f "$d/DONE" ] || [ -f "$(record_of "$d")/DONE" ]; then state="done"; elif [ -f "$d/.lane.failed" ]; then state="failed ($d/log.txt)";
       elif [ -f "$d/eval.csv" ]; then state="at env step $(tail -1 "$d/eval.csv" | cut -d, -f1)"; fi
       printf '%-13s %-14s %-12s seed %s  %s\n' "$m" "$t" "$v" "$s" "$state"
     done ;;
