@@ -2,7 +2,8 @@
 # The claims' evidence runs at `small`, in two background lanes that share one queue
 # (scripts/evidence_queue.txt). Each lane takes the next run that is neither DONE nor held by the
 # other lane (flock on the run's .lane.lock), trains it to the end at one torch thread, then copies
-# its light files (CSVs, config, env, log, camera path, DONE) to results/evidence/. Killing a lane
+# its light files (CSVs, config, env, log, camera path, DONE) to results/evidence/; a finished MOSER
+# run is first re-scored under both evaluation protocols (rescore.csv). Killing a lane
 # loses at most one checkpoint interval: the next start resumes every run from its checkpoint.
 #
 #   bash scripts/evidence_lanes.sh start [N] # N lanes (default 2), logs/lane1.log, logs/lane2.log
@@ -19,7 +20,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${EVIDENCE_RUNS:-/root/moser-evidence}
 QUEUE=scripts/evidence_queue.txt
-KEEP="config.json env.json eval.csv train.csv log.txt camera_path.csv DONE FAILED"
+KEEP="config.json env.json eval.csv train.csv log.txt camera_path.csv rescore.csv DONE FAILED"
 export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 
 entries() { grep -v '^\s*#' "$QUEUE" | grep -v '^\s*$'; }
@@ -61,6 +62,15 @@ lane() {
       if .venv/bin/reproduce train --method "$method" --task "$task" --preset small --seed "$seed" threads=1 \
            $overrides --run-dir "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
         echo "$(date -u +%FT%TZ) $name: done $dir"
+        # Score the final checkpoint at the start pose too, now: checkpoints stay on this machine,
+        # rescore.csv goes to git (docs/moser.md, "Evaluation protocols"). A failure here leaves the run done.
+        if [ "$method" = moser ]; then
+          if .venv/bin/reproduce rescore "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
+            echo "$(date -u +%FT%TZ) $name: rescored $dir (rescore.csv: learned camera and start pose)"
+          else
+            echo "$(date -u +%FT%TZ) $name: rescore of $dir failed ($(tail -1 "$dir/log.txt")); the run stays done"
+          fi
+        fi
       elif [ ! -f "$dir/config.json" ]; then
         # The harness did not get as far as saving the config: the install is broken, not the run.
         # Stop here rather than mark every queued run failed.

@@ -1,8 +1,9 @@
 """scripts/evidence_lanes.sh, the background lanes that train the claims' evidence runs: driven in a
 copy of its folder layout with a stand-in `.venv/bin/reproduce`, so each test runs in a second.
 What they guard: a broken install stops a lane instead of marking every queued run failed, a run
-that fails is skipped and the next one taken, a finished run reaches results/evidence, and a
-longer record already in git is never overwritten by a run restarted on a new machine."""
+that fails is skipped and the next one taken, a finished run reaches results/evidence (a MOSER run
+re-scored at the start pose first), and a longer record already in git is never overwritten by a run
+restarted on a new machine."""
 from __future__ import annotations
 
 import os
@@ -15,7 +16,12 @@ SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "evidence_lanes.sh"
 
 # The stand-in reads its --seed and --run-dir; seed 7 dies before saving a config (an import error),
 # seed 8 saves its config then fails (a real run's crash), any other seed finishes with two evaluations.
+# `rescore RUN` writes RUN/rescore.csv, except for a seed-9 run, whose rescore fails.
 FAKE_REPRODUCE = """#!/usr/bin/env bash
+if [ "$1" = rescore ]; then
+  case "$2" in *seed9) echo "reproduce rescore: no checkpoint in $2" >&2; exit 2;; esac
+  printf 'protocol,step,return\\nlearned,10000,2.0\\nstart,10000,1.5\\n' > "$2/rescore.csv"; exit 0
+fi
 seed=""; dir=""
 while [ $# -gt 0 ]; do case "$1" in --seed) seed=$2; shift;; --run-dir) dir=$2; shift;; esac; shift; done
 if [ "$seed" = 7 ]; then echo "ModuleNotFoundError: No module named 'torch'" >&2; exit 1; fi
@@ -125,3 +131,26 @@ def test_a_drained_lane_takes_no_new_run_and_start_clears_the_drain(tmp_path):
         time.sleep(0.1)
     assert _status(root) == ["moser walker_walk default seed 0 done"]
     assert not (root / "logs/lanes.drain").exists()
+
+
+def test_a_finished_moser_run_is_rescored_before_its_record_is_copied_and_others_are_not(tmp_path):
+    root = _layout(tmp_path, "moser reacher_easy default 0\ndreamerv2 reacher_easy startpose 0 camera.pose=1,90,-45\n")
+    done = _lanes(root, "_lane", "laneX")
+    assert done.returncode == 0, done.stdout + done.stderr
+    kept = root / "results/evidence/moser/reacher_easy/small/default/seed0/rescore.csv"
+    assert kept.read_text().splitlines() == ["protocol,step,return", "learned,10000,2.0", "start,10000,1.5"]
+    assert "rescored" in done.stdout
+    # DreamerV2's camera never moves: both protocols would score the same episodes, so it is not rescored.
+    assert not (root / "runs/dreamerv2/reacher_easy/small/startpose/seed0/rescore.csv").exists()
+    assert _status(root) == ["moser reacher_easy default seed 0 done", "dreamerv2 reacher_easy startpose seed 0 done"]
+
+
+def test_a_rescore_that_fails_leaves_the_run_done_its_record_copied_and_the_lane_going(tmp_path):
+    root = _layout(tmp_path, "moser reacher_easy default 9\nmoser reacher_easy default 0\n")
+    done = _lanes(root, "_lane", "laneX")
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "rescore of" in done.stdout and "(reproduce rescore: no checkpoint in" in done.stdout
+    assert "the run stays done" in done.stdout
+    kept = root / "results/evidence/moser/reacher_easy/small/default/seed9"
+    assert (kept / "DONE").exists() and not (kept / "rescore.csv").exists()
+    assert _status(root) == ["moser reacher_easy default seed 9 done", "moser reacher_easy default seed 0 done"]
