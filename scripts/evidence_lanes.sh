@@ -10,6 +10,7 @@
 #   bash scripts/evidence_lanes.sh status    # each queued run: done / running / step reached
 #   bash scripts/evidence_lanes.sh sync      # copy what every run has logged so far to results/evidence
 #   bash scripts/evidence_lanes.sh drain     # each lane finishes the run it is on, then takes no other
+#   bash scripts/evidence_lanes.sh rescore   # re-score finished MOSER runs here that lack rescore.csv
 #   bash scripts/evidence_lanes.sh stop
 #
 # Run directories live in $EVIDENCE_RUNS (default /root/moser-evidence), outside the work tree,
@@ -38,6 +39,17 @@ sync_one() {  # run dir -> results/evidence/<method>/<task>/small/<variant>/seed
   return 0
 }
 
+# Score a finished run's checkpoint at the start pose too (`reproduce rescore`): checkpoints stay on
+# this machine, rescore.csv goes to git (docs/moser.md, "Evaluation protocols"). A failure leaves the run done.
+rescore_one() {
+  local name=$1 dir=$2
+  if .venv/bin/reproduce rescore "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
+    echo "$(date -u +%FT%TZ) $name: rescored $dir (rescore.csv: learned camera and start pose)"
+  else
+    echo "$(date -u +%FT%TZ) $name: rescore of $dir failed ($(tail -1 "$dir/log.txt")); the run stays done"
+  fi
+}
+
 lane() {
   local name=$1
   while true; do
@@ -62,15 +74,7 @@ lane() {
       if .venv/bin/reproduce train --method "$method" --task "$task" --preset small --seed "$seed" threads=1 \
            $overrides --run-dir "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
         echo "$(date -u +%FT%TZ) $name: done $dir"
-        # Score the final checkpoint at the start pose too, now: checkpoints stay on this machine,
-        # rescore.csv goes to git (docs/moser.md, "Evaluation protocols"). A failure here leaves the run done.
-        if [ "$method" = moser ]; then
-          if .venv/bin/reproduce rescore "$dir" </dev/null >>"$dir/log.txt" 2>&1; then
-            echo "$(date -u +%FT%TZ) $name: rescored $dir (rescore.csv: learned camera and start pose)"
-          else
-            echo "$(date -u +%FT%TZ) $name: rescore of $dir failed ($(tail -1 "$dir/log.txt")); the run stays done"
-          fi
-        fi
+        if [ "$method" = moser ]; then rescore_one "$name" "$dir"; fi
       elif [ ! -f "$dir/config.json" ]; then
         # The harness did not get as far as saving the config: the install is broken, not the run.
         # Stop here rather than mark every queued run failed.
@@ -103,6 +107,11 @@ case "${1:-}" in
   stop)
     for n in lane1 lane2; do [ -f "logs/$n.pid" ] && kill -- "$(cat "logs/$n.pid")" 2>/dev/null && echo "$n stopped"; done
     pkill -f "reproduce train .*--run-dir $RUNS" || true ;;
+  rescore)  # the finished MOSER runs on this machine without a rescore.csv (a lane from before, a failed one)
+    entries | while read -r m t v s _; do
+      d=$(run_dir "$m" "$t" "$v" "$s")
+      if [ "$m" = moser ] && [ -f "$d/DONE" ] && [ ! -f "$d/rescore.csv" ]; then rescore_one rescore "$d"; sync_one "$d"; fi
+    done; true ;;
   sync)
     entries | while read -r m t v s _; do d=$(run_dir "$m" "$t" "$v" "$s"); [ -f "$d/config.json" ] && sync_one "$d"; done; true ;;
   status)
@@ -112,5 +121,5 @@ case "${1:-}" in
       elif [ -f "$d/eval.csv" ]; then state="at env step $(tail -1 "$d/eval.csv" | cut -d, -f1)"; fi
       printf '%-13s %-14s %-12s seed %s  %s\n' "$m" "$t" "$v" "$s" "$state"
     done ;;
-  *) sed -n '2,17p' "$0"; exit 2 ;;
+  *) sed -n '2,/^set -euo/p' "$0" | sed '$d'; exit 2 ;;
 esac

@@ -154,3 +154,24 @@ def test_a_rescore_that_fails_leaves_the_run_done_its_record_copied_and_the_lane
     kept = root / "results/evidence/moser/reacher_easy/small/default/seed9"
     assert (kept / "DONE").exists() and not (kept / "rescore.csv").exists()
     assert _status(root) == ["moser reacher_easy default seed 9 done", "moser reacher_easy default seed 0 done"]
+
+
+def test_rescore_takes_the_finished_moser_runs_here_that_lack_one_and_copies_them(tmp_path):
+    root = _layout(tmp_path, "moser reacher_easy default 0\nmoser reacher_easy default 1\n"
+                             "moser reacher_easy default 2\ndreamerv2 reacher_easy startpose 0\n")
+    runs = root / "runs"
+    for rel, done in [("moser/reacher_easy/small/default/seed0", True), ("moser/reacher_easy/small/default/seed1", False),
+                      ("moser/reacher_easy/small/default/seed2", True), ("dreamerv2/reacher_easy/small/startpose/seed0", True)]:
+        (runs / rel).mkdir(parents=True)
+        (runs / rel / "config.json").write_text("{}")
+        if done:
+            (runs / rel / "DONE").touch()
+    (runs / "moser/reacher_easy/small/default/seed2/rescore.csv").write_text("protocol,step,return\nstart,9,9\n")
+    done = _lanes(root, "rescore")
+    assert done.returncode == 0, done.stdout + done.stderr
+    kept = root / "results/evidence/moser/reacher_easy/small/default/seed0/rescore.csv"
+    assert kept.read_text().splitlines()[-1] == "start,10000,1.5"
+    assert not (runs / "moser/reacher_easy/small/default/seed1/rescore.csv").exists()  # still training
+    assert (runs / "moser/reacher_easy/small/default/seed2/rescore.csv").read_text().endswith("start,9,9\n")  # has one
+    assert not (runs / "dreamerv2/reacher_easy/small/startpose/seed0/rescore.csv").exists()
+    assert done.stdout.count("rescored") == 1
