@@ -3,7 +3,8 @@ what the run scored (docs/moser.md, "The camera question").
 
 Per run and per bin of env steps (10k by default), from train.csv alone: the training-mean camera
 distance d (and azimuth, elevation), and the share of sensory blocks that left the box
-(`sensor_out_of_bounds`, MOSER's and MB-free's column); from eval.csv: the evaluation return at the
+(`sensor_out_of_bounds`, MOSER's and MB-free's column) and the mean sensory reward r^s
+(`sensor_reward`: below 0, a terminal camera reset is worth more than staying in the box); from eval.csv: the evaluation return at the
 bin's end, the final return, and the mean of the evaluations from `--late` on (60k: the late
 return the issues compare). A fixed-camera run shows its pose and '-' for the box. The table prints
 as Markdown; `--csv PATH` also writes its rows (one per run and bin).
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 COLUMNS = ["run", "method", "task", "variant", "seed", "bin_end", "camera_d", "camera_az", "camera_el",
-           "out_of_box", "eval_return", "final_step", "final_return", "late_mean"]
+           "out_of_box", "sensor_reward", "eval_return", "final_step", "final_return", "late_mean"]
 
 
 class CourseError(ValueError):
@@ -33,6 +34,8 @@ class Bin:
     """Mean (d, azimuth, elevation) over the bin's train.csv rows (one row per episode)."""
     out_of_box: float | None
     """Mean share of sensory blocks that left the box; None where the run has no sensory policy."""
+    sensor_reward: float | None
+    """Mean r^s over the bin's episodes (each row is its episode's block mean); None without a sensory reward."""
     eval_return: float | None
     """The evaluation return at env step `end`; None where the run has none there."""
 
@@ -87,7 +90,7 @@ def course(run_dir: str | Path, width: int = 10_000, late: int = 60_000) -> Cour
             continue
         camera = tuple(_mean([_float(r, k) for r in rows]) for k in ("camera_d", "camera_az", "camera_el"))
         box = _mean([_float(r, "sensor_out_of_bounds") for r in rows])
-        bins.append(Bin(end, camera, box, by_step.get(end)))
+        bins.append(Bin(end, camera, box, _mean([_float(r, "sensor_reward") for r in rows]), by_step.get(end)))
     final_step = max(by_step)
     late_returns = [v for s, v in by_step.items() if s >= late and v is not None]
     key = run.layout()
@@ -101,14 +104,16 @@ def _fmt(value: float | None, digits: int = 2) -> str:
 
 
 def markdown(courses: list[Course], late: int) -> str:
-    """One row per run: d per bin, out-of-box share per bin, evaluations per bin, final and late returns."""
-    lines = [f"| run | training-mean camera d per bin | share of blocks out of the box | evaluation at each bin's end "
-             f"| final (step) | mean of evaluations >= {late // 1000}k |", "|---|---|---|---|---|---|"]
+    """One row per run: d, out-of-box share and mean r^s per bin, evaluations per bin, final and late returns."""
+    lines = [f"| run | training-mean camera d per bin | share of blocks out of the box | mean r^s per bin "
+             f"| evaluation at each bin's end | final (step) | mean of evaluations >= {late // 1000}k |",
+             "|---|---|---|---|---|---|---|"]
     for c in courses:
         d = ", ".join(_fmt(b.camera[0]) for b in c.bins)
         box = ", ".join("-" if b.out_of_box is None else f"{100 * b.out_of_box:.0f}%" for b in c.bins)
+        rs = ", ".join(_fmt(b.sensor_reward) for b in c.bins)
         ev = ", ".join(_fmt(b.eval_return, 0) for b in c.bins)
-        lines.append(f"| {c.name} | {d} | {box} | {ev} | {c.final_return:.1f} ({c.final_step // 1000}k) "
+        lines.append(f"| {c.name} | {d} | {box} | {rs} | {ev} | {c.final_return:.1f} ({c.final_step // 1000}k) "
                      f"| {_fmt(c.late_mean, 1)} |")
     return "\n".join(lines)
 
@@ -123,6 +128,7 @@ def rows(courses: list[Course]) -> list[dict]:
             out.append({"run": str(c.run), **meta, "seed": parts[-1] if meta else "", "bin_end": b.end,
                         "camera_d": b.camera[0], "camera_az": b.camera[1], "camera_el": b.camera[2],
                         "out_of_box": "" if b.out_of_box is None else b.out_of_box,
+                        "sensor_reward": "" if b.sensor_reward is None else b.sensor_reward,
                         "eval_return": "" if b.eval_return is None else b.eval_return, "final_step": c.final_step,
                         "final_return": c.final_return, "late_mean": "" if c.late_mean is None else c.late_mean})
     return out
