@@ -29,6 +29,24 @@ def smoke_run(tmp_path_factory):
     return run
 
 
+def test_run_names_outside_a_runs_folder_keep_their_layout(tmp_path):
+    lanes = tmp_path / "moser-evidence"
+    assert viewmap.run_name(lanes / "moser/reacher_easy/small/default/seed0") == "moser_reacher_easy_small_default_seed0"
+    assert viewmap.run_name(lanes / "moser/walker_walk/small/-amim/seed2") == "moser_walker_walk_small_-amim_seed2"
+    assert viewmap.run_name(tmp_path / "runs/moser/walker_walk/small/default/seed1") == "moser_walker_walk_small_default_seed1"
+    assert viewmap.run_name(tmp_path / "a" / "b" / "c" / "mine") == "mine"  # not a layout
+
+
+def test_a_map_of_a_run_outside_runs_is_named_after_it(smoke_run, tmp_path, capsys):
+    """The call site: the lanes keep their runs under /root/moser-evidence, with no `runs` folder."""
+    run = tmp_path / "moser-evidence" / "moser" / "walker_walk" / "smoke" / "default" / "seed3"
+    shutil.copytree(smoke_run, run)
+    out = tmp_path / "out"
+    rc = viewmap.main([str(run), *GRID, "--steps", "3", "--out", str(out), "--no-figures"])
+    assert rc == 0, capsys.readouterr().err
+    assert sorted(p.name for p in out.glob("*.csv")) == ["moser_walker_walk_smoke_default_seed3.csv"]
+
+
 @pytest.fixture(scope="module")
 def loaded(smoke_run):
     return viewmap.load_run(smoke_run)

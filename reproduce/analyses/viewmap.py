@@ -63,13 +63,20 @@ class RunData:
 
 # ----------------------------------------------------------------------------- the run directory
 def run_name(run_dir: str | Path) -> str:
-    """'runs/moser/walker_walk/small/default/seed0' -> 'moser_walker_walk_small_default_seed0';
-    a directory outside a `runs` folder keeps its own name."""
+    """'runs/moser/walker_walk/small/default/seed0' -> 'moser_walker_walk_small_default_seed0'; the
+    same for a MOSER run laid out <method>/<task>/<profile>/<variant>/seed<k> under any other root (the
+    evidence lanes' /root/moser-evidence), so two runs' maps never share a file; any other directory
+    keeps its own name."""
+    from harness.rundir import RunDir
+
     parts = Path(run_dir).resolve().parts
     if "runs" in parts:
         i = len(parts) - 1 - parts[::-1].index("runs")
         if i < len(parts) - 1:
             return "_".join(parts[i + 1:])
+    key = RunDir(Path(run_dir).resolve()).layout()
+    if key is not None and key.method == "moser":
+        return "_".join([key.method, key.task, key.profile, key.variant or "default", f"seed{key.seed}"])
     return parts[-1]
 
 
