@@ -137,13 +137,14 @@ def _first_checkpoint_log(sweep: subprocess.Popen, run: Path, deadline: float, s
 
 def _time_out_and_restart(job_id: str) -> None:
     """What submitit's SlurmJob._interrupt(timeout=True) sends, the signal of a coming time limit; then
-    lift the hold SLURM puts on a requeued job (about two minutes of BeginTime, measured on 22.05) so
-    the test waits only for the resumed runs."""
+    shorten the hold SLURM puts on a requeued job (about two minutes of BeginTime, measured on 22.05) so
+    the test waits only for the resumed runs. Not to `now`: slurmd refuses a batch job launched within
+    the second its old instance was killed in ("Job credential revoked"), and the requeued job FAILS."""
     subprocess.run(["scancel", job_id, "--signal", "USR2"], check=True)
     deadline = time.time() + 120
     while "PENDING" not in _job_state(job_id) and time.time() < deadline:
         time.sleep(0.5)
-    subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now"], check=True)
+    subprocess.run(["scontrol", "update", f"JobId={job_id}", "StartTime=now+2"], check=True)
 
 
 def _eval_steps(path: Path) -> list[int]:
@@ -170,7 +171,7 @@ def test_slurm_sweep_requeues_a_timed_out_run_and_it_resumes(slurm: LocalSlurm, 
     wall = time.time() - t0
     assert sweep.returncode == 0, out + slurm.logs()
     assert "2 done, 0 failed" in out, out
-    assert "resubmitting" not in out, out
+    assert "resubmitting" not in out, out + slurm.logs()
     log = logs[0].read_text()
     assert "requeued, it resumes from its last checkpoint" in log, log[-3000:]
     assert "[resume]" in log and "from env step 1,000" in log, log[-3000:]
@@ -208,7 +209,8 @@ def test_two_runs_in_one_job_are_requeued_together_and_both_resume(slurm: LocalS
             sweep.kill()
     assert sweep.returncode == 0, out + slurm.logs()
     assert "2 done, 0 failed" in out and "1 tasks of up to 2 runs" in out, out
-    assert "resubmitting" not in out, out  # the requeued job itself resumed them, not a second submission
+    # the requeued job itself resumed them, not a second submission
+    assert "resubmitting" not in out, out + slurm.logs()
     log = logs[0].read_text()
     assert "requeued, they resume from their last checkpoints" in log, log[-3000:] + out
     assert f"[resume] {Path('runs/moser/walker_walk/smoke/default/seed0')} from env step 1,000" in log, log[-3000:] + out
